@@ -1,0 +1,31 @@
+# grainsph: the two user commands are `make demo` and `make test`.
+SHELL := /bin/bash
+CARGO ?= cargo
+BIN := target/release/grainsph
+APT_PKGS := libhdf5-dev pkg-config liggghts lammps
+OUT ?= out
+
+.PHONY: deps build test demo bench dem-data fmt clippy
+
+# Install the system packages the build and the tests need, only when missing.
+deps:
+	@missing=""; for p in $(APT_PKGS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing:$$missing"; \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=""; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+build: deps
+	$(CARGO) build --release
+
+test: deps
+	$(CARGO) fmt --check
+	$(CARGO) clippy --release --all-targets -- -D warnings
+	$(CARGO) test --release
+
+bench: build
+	$(BIN) bench
+
+demo: build
+	@echo "demo: see README"

@@ -1,0 +1,54 @@
+//! Constitutive laws for the granular phase (pure: no I/O).
+//!
+//! The SPH solver sees a law only through [`ConstitutiveLaw`]; the Yuu & Umekage law fitted
+//! from DEM data is one implementation. Conventions: stress in Pa, compression positive;
+//! `e` is the Eulerian Almansi strain, `d` the rate of deformation (l + l^T)/2 in 1/s.
+
+use nalgebra::Matrix3;
+
+/// How often an evaluation left the law's validity ranges and was clamped. Counted per
+/// evaluation so the solver can report the fraction of clamped evaluations.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ClampCounts {
+    /// Evaluations with |E| outside the fitted range.
+    pub strain: u64,
+    /// Evaluations with rho_b outside the fitted range (including the rho_max clamp).
+    pub density: u64,
+    /// Evaluations with |D| outside the fitted range.
+    pub rate: u64,
+    /// Total evaluations.
+    pub evaluations: u64,
+}
+
+impl ClampCounts {
+    /// Add another counter into this one.
+    pub fn merge(&mut self, o: &ClampCounts) {
+        self.strain += o.strain;
+        self.density += o.density;
+        self.rate += o.rate;
+        self.evaluations += o.evaluations;
+    }
+}
+
+/// A constitutive law as the solver uses it. One evaluation is a small fixed-size computation
+/// that must not allocate: it runs inside the SPH inner loop.
+pub trait ConstitutiveLaw: Send + Sync {
+    /// Total stress (static + rate part), Pa, compression positive, symmetric.
+    fn stress(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> Matrix3<f64>;
+    /// State-equation pressure P(rho_b), Pa (zero at and below rho_0).
+    fn pressure(&self, rho_b: f64) -> f64;
+    /// Sound speed sqrt(dP/drho) at rho_b, m/s; used by the Courant time step.
+    fn sound_speed(&self, rho_b: f64) -> f64;
+    /// Density below which the material carries no strain memory (reset rule), kg/m^3.
+    fn rho_0(&self) -> f64;
+    /// Maximum packing density; the solver clamps below it, kg/m^3.
+    fn rho_max(&self) -> f64;
+    /// Whether the law has a rate (strain-rate) stress; without one the solver skips it.
+    fn has_rate_term(&self) -> bool;
+}

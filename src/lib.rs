@@ -1,0 +1,20 @@
+//! grainsph: DEM-calibrated SPH for granular flow.
+//!
+//! Data flow: DEM runs ([`dem`]) -> calibration samples ([`samples`]) -> fitted, frozen law
+//! ([`calibrate`], [`law`]) -> SPH scenes ([`sph`]) -> measurements, HDF5 and plots.
+//! See `ARCHITECTURE.md` for the module map.
+#![warn(missing_docs)]
+
+pub mod law;
+pub mod plot;
+pub mod samples;
+
+/// Code version recorded in every output (crate version plus git commit when built from a
+/// checkout).
+pub fn code_version() -> String {
+    format!(
+        "grainsph {} ({})",
+        env!("CARGO_PKG_VERSION"),
+        option_env!("GRAINSPH_GIT").unwrap_or("unknown commit")
+    )
+}
