@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod law;
+pub mod measure;
 pub mod plot;
 pub mod samples;
 

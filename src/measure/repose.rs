@@ -1,0 +1,130 @@
+//! Free surface and angle of repose of a heap.
+
+use super::{linear_fit, MeasureError};
+
+/// One point of a free surface profile z(x).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SurfacePoint {
+    /// Horizontal coordinate (bin centre), m.
+    pub x: f64,
+    /// Height of the highest material in the bin, m.
+    pub z: f64,
+}
+
+/// Angle of repose fitted to a heap flank.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ReposeAngle {
+    /// Angle from the horizontal, degrees (always >= 0).
+    pub angle_deg: f64,
+    /// One-sigma uncertainty of the angle from the slope's standard error, degrees.
+    pub stderr_deg: f64,
+    /// Fitted slope dz/dx (signed: the flank's direction).
+    pub slope: f64,
+    /// Horizontal window actually fitted, m.
+    pub x_range: (f64, f64),
+    /// Number of surface points in the fit.
+    pub points: usize,
+    /// R^2 of the straight-line fit (a curved flank shows as a low value).
+    pub r2: f64,
+}
+
+/// Free surface z(x) of a set of points (x, z): the highest point in each bin of width `bin`
+/// between `x_min` and `x_max`; empty bins are left out (not interpolated).
+pub fn free_surface(points: &[(f64, f64)], x_min: f64, x_max: f64, bin: f64) -> Vec<SurfacePoint> {
+    let nb = (((x_max - x_min) / bin).ceil().max(1.0)) as usize;
+    let mut top = vec![f64::NEG_INFINITY; nb];
+    for &(x, z) in points {
+        if x < x_min || x >= x_max || !x.is_finite() || !z.is_finite() {
+            continue;
+        }
+        let b = (((x - x_min) / bin) as usize).min(nb - 1);
+        top[b] = top[b].max(z);
+    }
+    top.iter()
+        .enumerate()
+        .filter(|(_, z)| z.is_finite())
+        .map(|(b, &z)| SurfacePoint {
+            x: x_min + (b as f64 + 0.5) * bin,
+            z,
+        })
+        .collect()
+}
+
+/// Angle of repose of the flank of a heap whose surface is `surface`, using the points with
+/// x in `[x0, x1]`. The toe and the crest are rounded in any real heap, so only the middle
+/// part of the flank's height range, `[lo, hi]` as fractions (e.g. 0.15, 0.85), is fitted.
+pub fn repose_angle(
+    surface: &[SurfacePoint],
+    x0: f64,
+    x1: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<ReposeAngle, MeasureError> {
+    let inside: Vec<&SurfacePoint> = surface.iter().filter(|p| p.x >= x0 && p.x <= x1).collect();
+    if inside.len() < 3 {
+        return Err(MeasureError::TooFewPoints {
+            what: "repose angle",
+            need: 3,
+            got: inside.len(),
+        });
+    }
+    let zmin = inside.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let zmax = inside.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+    let (za, zb) = (zmin + lo * (zmax - zmin), zmin + hi * (zmax - zmin));
+    let pts: Vec<(f64, f64)> = inside
+        .iter()
+        .filter(|p| p.z >= za && p.z <= zb)
+        .map(|p| (p.x, p.z))
+        .collect();
+    let f = linear_fit(&pts)?;
+    let angle = f.slope.abs().atan();
+    // d(atan s)/ds = 1/(1+s^2): first-order propagation of the slope's standard error.
+    let se = f.slope_stderr / (1.0 + f.slope * f.slope);
+    let xr = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.0), a.1.max(p.0))
+    });
+    Ok(ReposeAngle {
+        angle_deg: angle.to_degrees(),
+        stderr_deg: se.to_degrees(),
+        slope: f.slope,
+        x_range: xr,
+        points: pts.len(),
+        r2: f.r2,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Particles filling a heap of known slope (29 degrees) under a noisy surface: the fitted
+    /// angle must fall within 3 standard errors of the truth, and the standard error must be
+    /// small (< 1 degree) for this many points.
+    #[test]
+    fn synthetic_heap_angle_is_recovered() {
+        let truth = 29.0f64.to_radians();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut pts = Vec::new();
+        for _ in 0..20000 {
+            let x: f64 = rng.gen_range(0.0..0.08);
+            let zs = 0.05 - x * truth.tan(); // flank falling to the right, toe at x = 0.09
+            let z: f64 = rng.gen_range(0.0..1.0) * zs.max(0.0);
+            pts.push((x, z + rng.gen_range(-5e-4..5e-4)));
+        }
+        let s = free_surface(&pts, 0.0, 0.08, 0.002);
+        let a = repose_angle(&s, 0.0, 0.08, 0.15, 0.85).unwrap();
+        assert!(a.slope < 0.0);
+        assert!(
+            (a.angle_deg - 29.0).abs() < 3.0 * a.stderr_deg.max(0.1),
+            "{a:?}"
+        );
+        assert!(a.stderr_deg < 1.0);
+    }
+
+    #[test]
+    fn empty_window_is_an_error() {
+        let s = [SurfacePoint { x: 0.0, z: 0.0 }];
+        assert!(repose_angle(&s, 1.0, 2.0, 0.1, 0.9).is_err());
+    }
+}
