@@ -9,6 +9,7 @@ pub mod law;
 pub mod measure;
 pub mod plot;
 pub mod samples;
+pub mod scene;
 
 /// Code version recorded in every output (crate version plus git commit when built from a
 /// checkout).

@@ -1,0 +1,434 @@
+//! The typed scene file. Every table rejects unknown keys; quantities accept units
+//! (see [`super::units`]). Defaults are the paper's where it gives one, else PHYSICS.md's.
+
+use super::units::{Density, Length, MassRate, Pressure, Speed, Time};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// A whole scene.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name, used in output file names.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random choice (pour positions): same seed, same run.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Grains and the law that describes them.
+    pub grains: Grains,
+    /// Resolution of the SPH discretisation.
+    pub resolution: Resolution,
+    /// Computational domain.
+    pub domain: Domain,
+    /// Solid parts by name (walls, floors with a slit or orifice, plates, bins).
+    #[serde(default)]
+    pub geometry: BTreeMap<String, Part>,
+    /// Where material comes from.
+    #[serde(default)]
+    pub sources: BTreeMap<String, Source>,
+    /// Which physics the scene needs.
+    #[serde(default)]
+    pub physics: Physics,
+    /// Numerical settings.
+    #[serde(default)]
+    pub solver: Solver,
+    /// Stages, run in order.
+    pub stages: Vec<Stage>,
+    /// What to write.
+    #[serde(default)]
+    pub output: Output,
+    /// Gas phase (required when `physics.air` is on).
+    #[serde(default)]
+    pub air: Option<Air>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// Grains and law.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grains {
+    /// Grain diameter D_p.
+    pub diameter: Length,
+    /// Grain (solid) density rho_p.
+    pub density: Density,
+    /// Law file (frozen law JSON), relative to the scene file.
+    pub law: PathBuf,
+}
+
+/// Resolution: give the initial IP spacing `h0` or the number of IPs of the initial fill.
+/// The IP mass follows: m0 = rho_b0 h0^3 (Eq. 2 at the initial bulk density).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    /// Initial IP spacing.
+    #[serde(default)]
+    pub h0: Option<Length>,
+    /// Number of IPs in the initial fill (alternative to `h0`).
+    #[serde(default)]
+    pub ip_count: Option<u64>,
+}
+
+/// Dimensionality.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dimensionality {
+    /// Full 3D.
+    #[serde(rename = "3d")]
+    ThreeD,
+    /// Thin slab in y (a few IPs deep), walls or periodic in depth.
+    Slab,
+    /// 2D plane strain in x-z.
+    #[serde(rename = "2d")]
+    TwoD,
+}
+
+/// Boundary in the depth (y) direction of a slab.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthBoundary {
+    /// Mirror walls (front and back faces of the slab), with the wall friction of `front_back_friction`.
+    #[default]
+    Walls,
+    /// Periodic: the slab is a slice of an infinitely deep flow.
+    Periodic,
+}
+
+/// Domain box; particles leaving it are removed (outflow) and recorded.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// 3d, slab or 2d.
+    pub dimension: Dimensionality,
+    /// Lower corner (x, y, z).
+    pub min: [Length; 3],
+    /// Upper corner (x, y, z).
+    pub max: [Length; 3],
+    /// Slab depth boundary.
+    #[serde(default)]
+    pub depth_boundary: DepthBoundary,
+    /// Wall friction of the slab's front and back walls.
+    #[serde(default)]
+    pub front_back_friction: f64,
+    /// Gravity vector, m/s^2.
+    #[serde(default = "default_gravity")]
+    pub gravity: [f64; 3],
+}
+
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// A solid part. Friction is the Coulomb wall friction coefficient mu_w.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Part {
+    /// An open-topped rectangular container (side walls and a floor) occupying [min, max].
+    Box {
+        /// Lower corner.
+        min: [Length; 3],
+        /// Upper corner.
+        max: [Length; 3],
+        /// Wall friction.
+        #[serde(default)]
+        friction: f64,
+    },
+    /// A horizontal floor at height `z` spanning [x_min, x_max] with a slit of `width` centred
+    /// at `center` (full depth). With `gate`, the slit is closed until a stage opens it.
+    SlitFloor {
+        /// Height of the floor.
+        z: Length,
+        /// Floor extent in x.
+        x_min: Length,
+        /// Floor extent in x.
+        x_max: Length,
+        /// Slit centre (x).
+        center: Length,
+        /// Slit width.
+        width: Length,
+        /// Closed until opened by a stage.
+        #[serde(default)]
+        gate: bool,
+        /// Wall friction.
+        #[serde(default)]
+        friction: f64,
+    },
+    /// A horizontal floor at height `z` with a circular orifice.
+    OrificeFloor {
+        /// Height.
+        z: Length,
+        /// Orifice centre (x, y).
+        center: [Length; 2],
+        /// Orifice diameter.
+        diameter: Length,
+        /// Closed until opened by a stage.
+        #[serde(default)]
+        gate: bool,
+        /// Wall friction.
+        #[serde(default)]
+        friction: f64,
+    },
+    /// A circular horizontal plate (material falls off its edge).
+    Plate {
+        /// Centre of the top face.
+        center: [Length; 3],
+        /// Diameter.
+        diameter: Length,
+        /// Wall friction.
+        #[serde(default)]
+        friction: f64,
+    },
+}
+
+/// A source of material.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Source {
+    /// Fill a box on a regular lattice at solid fraction `packing` (before settling).
+    Fill {
+        /// Lower corner.
+        min: [Length; 3],
+        /// Upper corner.
+        max: [Length; 3],
+        /// Solid fraction rho_b/rho_p of the fill.
+        packing: f64,
+    },
+    /// Pour from a circular exit: IPs placed uniformly at random over the exit disc (seeded)
+    /// enter with `speed` downwards at `mass_rate` from `start` to `stop`.
+    Pour {
+        /// Exit centre.
+        center: [Length; 3],
+        /// Exit diameter.
+        diameter: Length,
+        /// Entry speed (downwards).
+        speed: Speed,
+        /// Mass flow rate.
+        mass_rate: MassRate,
+        /// Solid fraction of the entering stream.
+        #[serde(default = "default_pour_packing")]
+        packing: f64,
+        /// Start time.
+        #[serde(default)]
+        start: Option<Time>,
+        /// Stop time.
+        stop: Time,
+    },
+}
+
+fn default_pour_packing() -> f64 {
+    0.6
+}
+
+/// Physics switches: a scene models only what it asks for.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Two-way coupling to an air phase (needs the `[air]` table).
+    #[serde(default)]
+    pub air: bool,
+    /// Rate (strain-rate) stress of the law (Eqs. 23-24); off skips it.
+    #[serde(default = "yes")]
+    pub rate_stress: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Physics {
+            air: false,
+            rate_stress: true,
+        }
+    }
+}
+
+/// Time integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Explicit Euler (first order; for comparison only).
+    Euler,
+    /// Second-order kick-drift-kick (default: one force evaluation per step).
+    #[default]
+    Leapfrog,
+    /// Classical fourth-order Runge-Kutta.
+    Rk4,
+}
+
+/// Artificial viscosity (Monaghan 1992, Eq. 4.2).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Viscosity {
+    /// Linear coefficient a.
+    pub alpha: f64,
+    /// Quadratic coefficient b.
+    pub beta: f64,
+}
+
+impl Default for Viscosity {
+    fn default() -> Self {
+        Viscosity {
+            alpha: 0.1,
+            beta: 0.0,
+        }
+    }
+}
+
+/// Numerical settings.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Solver {
+    /// Integrator.
+    #[serde(default)]
+    pub integrator: Integrator,
+    /// Courant number k of Eq. 25 (k <= 0.3 per the paper).
+    #[serde(default = "default_courant")]
+    pub courant: f64,
+    /// Kernel support in units of h (2 for the cubic spline; larger values widen the
+    /// interaction range for the paper's check 9).
+    #[serde(default = "default_support")]
+    pub support_factor: f64,
+    /// Artificial viscosity.
+    #[serde(default)]
+    pub viscosity: Viscosity,
+    /// Fixed time step instead of the adaptive one (the paper used 2e-6 s).
+    #[serde(default)]
+    pub dt_fixed: Option<Time>,
+    /// Named preset ("preview" or "publication") applied before the explicit keys.
+    #[serde(default)]
+    pub preset: Option<String>,
+}
+
+fn default_courant() -> f64 {
+    0.3
+}
+fn default_support() -> f64 {
+    2.0
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver {
+            integrator: Integrator::default(),
+            courant: default_courant(),
+            support_factor: default_support(),
+            viscosity: Viscosity::default(),
+            dt_fixed: None,
+            preset: None,
+        }
+    }
+}
+
+/// A stage: runs until its end condition, after opening the named gates.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage {
+    /// Name (unique).
+    pub name: String,
+    /// Gated parts to open at the start of the stage.
+    #[serde(default)]
+    pub open: Vec<String>,
+    /// Settle: end when every IP is slower than this speed (100 um/s in the paper).
+    #[serde(default)]
+    pub settle_speed: Option<Speed>,
+    /// End at this duration of the stage (a cap on a settle stage).
+    #[serde(default)]
+    pub duration: Option<Time>,
+    /// End at this absolute simulation time.
+    #[serde(default)]
+    pub t_end: Option<Time>,
+}
+
+/// Output settings.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Interval of the HDF5 time series.
+    #[serde(default = "default_interval")]
+    pub interval: Time,
+    /// Fields written (positions, velocities, density, h, stress, strain, mass).
+    #[serde(default = "default_fields")]
+    pub fields: Vec<String>,
+    /// Times of the snapshot figures.
+    #[serde(default)]
+    pub snapshots: Vec<Time>,
+    /// Checkpoint interval (simulation time).
+    #[serde(default)]
+    pub checkpoint_interval: Option<Time>,
+}
+
+/// Field names an output may request.
+pub const FIELDS: [&str; 7] = [
+    "positions",
+    "velocities",
+    "density",
+    "h",
+    "stress",
+    "strain",
+    "mass",
+];
+
+fn default_interval() -> Time {
+    Time::new(0.01)
+}
+fn default_fields() -> Vec<String> {
+    ["positions", "velocities", "density", "h", "stress"]
+        .map(String::from)
+        .to_vec()
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output {
+            interval: default_interval(),
+            fields: default_fields(),
+            snapshots: vec![],
+            checkpoint_interval: None,
+        }
+    }
+}
+
+/// Voidage function of the drag law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Voidage {
+    /// Wen-Yu: xi = Phi^-2.65.
+    #[default]
+    WenYu,
+    /// Di Felice (1994).
+    DiFelice,
+}
+
+/// Gas-phase settings.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Air {
+    /// Ambient pressure.
+    pub pressure: Pressure,
+    /// Grid cell size (1.25 mm in the paper's hopper).
+    pub cell: Length,
+    /// Air density.
+    #[serde(default = "default_air_density")]
+    pub density: Density,
+    /// Dynamic viscosity, Pa s.
+    #[serde(default = "default_air_viscosity")]
+    pub viscosity: f64,
+    /// Voidage function.
+    #[serde(default)]
+    pub voidage: Voidage,
+}
+
+fn default_air_density() -> Density {
+    Density::new(1.205)
+}
+fn default_air_viscosity() -> f64 {
+    1.81e-5
+}

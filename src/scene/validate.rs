@@ -1,0 +1,254 @@
+//! Whole-scene checks before step 0: each error names the key path and the bad value.
+
+use super::schema::*;
+use super::{LoadedScene, SceneError};
+
+type Aabb = ([f64; 3], [f64; 3]);
+
+fn si3(v: &[super::units::Length; 3]) -> [f64; 3] {
+    [v[0].si, v[1].si, v[2].si]
+}
+
+fn overlap(a: &Aabb, b: &Aabb) -> bool {
+    (0..3).all(|k| a.0[k] < b.1[k] && b.0[k] < a.1[k])
+}
+
+/// Bounding box of a part's solid (a zero-thickness floor or plate gets its plane only).
+fn part_box(p: &Part, dom: &Aabb) -> Aabb {
+    match p {
+        Part::Box { min, max, .. } => (si3(min), si3(max)),
+        Part::SlitFloor {
+            z, x_min, x_max, ..
+        } => ([x_min.si, dom.0[1], z.si], [x_max.si, dom.1[1], z.si]),
+        Part::OrificeFloor { z, .. } => ([dom.0[0], dom.0[1], z.si], [dom.1[0], dom.1[1], z.si]),
+        Part::Plate {
+            center, diameter, ..
+        } => {
+            let r = diameter.si / 2.0;
+            let c = si3(center);
+            ([c[0] - r, c[1] - r, c[2]], [c[0] + r, c[1] + r, c[2]])
+        }
+    }
+}
+
+/// Does a horizontal plane part cut through the interior of the box `b`?
+fn cuts(p: &Part, dom: &Aabb, b: &Aabb) -> bool {
+    let pb = part_box(p, dom);
+    match p {
+        Part::Box { .. } => false,
+        _ => {
+            let z = pb.0[2];
+            z > b.0[2] && z < b.1[2] && (0..2).all(|k| pb.0[k] < b.1[k] && b.0[k] < pb.1[k])
+        }
+    }
+}
+
+pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
+    let s = &l.scene;
+    let bad = |key: &str, msg: String| SceneError::Invalid {
+        path: l.path.clone(),
+        key: key.to_string(),
+        msg,
+    };
+    let positive = |key: &str, v: f64| {
+        if v > 0.0 && v.is_finite() {
+            Ok(())
+        } else {
+            Err(bad(key, format!("must be positive, got {v}")))
+        }
+    };
+    positive("grains.diameter", s.grains.diameter.si)?;
+    positive("grains.density", s.grains.density.si)?;
+    if !l.law_path.is_file() {
+        return Err(bad(
+            "grains.law",
+            format!(
+                "law file {} not found (paths are relative to the scene file)",
+                l.law_path.display()
+            ),
+        ));
+    }
+    match (&s.resolution.h0, s.resolution.ip_count) {
+        (Some(h), None) => positive("resolution.h0", h.si)?,
+        (None, Some(n)) if n > 0 => {}
+        (None, Some(_)) => return Err(bad("resolution.ip_count", "must be positive".into())),
+        _ => {
+            return Err(bad(
+                "resolution",
+                "give exactly one of h0 and ip_count".into(),
+            ))
+        }
+    }
+    let dom: Aabb = (si3(&s.domain.min), si3(&s.domain.max));
+    for k in 0..3 {
+        if dom.1[k] <= dom.0[k] {
+            return Err(bad(
+                "domain.max",
+                format!("must exceed domain.min on axis {k}"),
+            ));
+        }
+    }
+    let tol = 1e-9;
+    let inside = |b: &Aabb| (0..3).all(|k| b.0[k] >= dom.0[k] - tol && b.1[k] <= dom.1[k] + tol);
+    for (name, p) in &s.geometry {
+        let key = format!("geometry.{name}");
+        let pb = part_box(p, &dom);
+        if !inside(&pb) {
+            return Err(bad(&key, format!("lies outside the domain {dom:?}")));
+        }
+        let fr = match p {
+            Part::Box { friction, .. }
+            | Part::SlitFloor { friction, .. }
+            | Part::OrificeFloor { friction, .. }
+            | Part::Plate { friction, .. } => *friction,
+        };
+        if !(0.0..=2.0).contains(&fr) {
+            return Err(bad(
+                &format!("{key}.friction"),
+                format!("must be in [0, 2], got {fr}"),
+            ));
+        }
+        match p {
+            Part::SlitFloor {
+                x_min,
+                x_max,
+                center,
+                width,
+                ..
+            } => {
+                positive(&format!("{key}.width"), width.si)?;
+                if center.si - width.si / 2.0 < x_min.si || center.si + width.si / 2.0 > x_max.si {
+                    return Err(bad(
+                        &format!("{key}.width"),
+                        "the slit does not fit in the floor".into(),
+                    ));
+                }
+                if width.si < 5.0 * s.grains.diameter.si {
+                    return Err(bad(
+                        &format!("{key}.width"),
+                        format!(
+                            "{} m is under 5 grain diameters: a real slit would jam",
+                            width.si
+                        ),
+                    ));
+                }
+            }
+            Part::OrificeFloor { diameter, .. } | Part::Plate { diameter, .. } => {
+                positive(&format!("{key}.diameter"), diameter.si)?
+            }
+            Part::Box { .. } => {}
+        }
+    }
+    let mut fills: Vec<(String, Aabb)> = vec![];
+    for (name, src) in &s.sources {
+        let key = format!("sources.{name}");
+        match src {
+            Source::Fill { min, max, packing } => {
+                if !(*packing > 0.0 && *packing <= 0.74) {
+                    return Err(bad(
+                        &format!("{key}.packing"),
+                        format!("must be in (0, 0.74], got {packing}"),
+                    ));
+                }
+                let b = (si3(min), si3(max));
+                if !inside(&b) {
+                    return Err(bad(&key, "fill region lies outside the domain".into()));
+                }
+                for (pn, p) in &s.geometry {
+                    if cuts(p, &dom, &b) {
+                        return Err(bad(&key, format!("fill region overlaps geometry.{pn}")));
+                    }
+                }
+                for (other, ob) in &fills {
+                    if overlap(ob, &b) {
+                        return Err(bad(&key, format!("fill region overlaps sources.{other}")));
+                    }
+                }
+                fills.push((name.clone(), b));
+            }
+            Source::Pour {
+                diameter,
+                speed,
+                mass_rate,
+                stop,
+                start,
+                ..
+            } => {
+                positive(&format!("{key}.diameter"), diameter.si)?;
+                positive(&format!("{key}.mass_rate"), mass_rate.si)?;
+                if speed.si < 0.0 {
+                    return Err(bad(&format!("{key}.speed"), "must not be negative".into()));
+                }
+                if stop.si <= start.map(|t| t.si).unwrap_or(0.0) {
+                    return Err(bad(&format!("{key}.stop"), "must be after start".into()));
+                }
+            }
+        }
+    }
+    if s.sources.is_empty() {
+        return Err(bad(
+            "sources",
+            "a scene needs at least one source of material".into(),
+        ));
+    }
+    if s.physics.air && s.air.is_none() {
+        return Err(bad(
+            "air",
+            "physics.air = true needs an [air] table (pressure, cell)".into(),
+        ));
+    }
+    if let Some(a) = &s.air {
+        positive("air.cell", a.cell.si)?;
+        positive("air.viscosity", a.viscosity)?;
+    }
+    if !(s.solver.courant > 0.0 && s.solver.courant <= 2.0) {
+        return Err(bad(
+            "solver.courant",
+            format!("must be in (0, 2], got {}", s.solver.courant),
+        ));
+    }
+    if !(1.5..=4.0).contains(&s.solver.support_factor) {
+        return Err(bad(
+            "solver.support_factor",
+            format!("must be in [1.5, 4], got {}", s.solver.support_factor),
+        ));
+    }
+    if s.stages.is_empty() {
+        return Err(bad("stages", "at least one stage is needed".into()));
+    }
+    for (i, st) in s.stages.iter().enumerate() {
+        let key = format!("stages.{}", st.name);
+        if s.stages[..i].iter().any(|o| o.name == st.name) {
+            return Err(bad(&key, "duplicate stage name".into()));
+        }
+        if st.settle_speed.is_none() && st.duration.is_none() && st.t_end.is_none() {
+            return Err(bad(
+                &key,
+                "needs an end: settle_speed (with duration as a cap), duration or t_end".into(),
+            ));
+        }
+        for g in &st.open {
+            let gated = matches!(
+                s.geometry.get(g),
+                Some(Part::SlitFloor { gate: true, .. })
+                    | Some(Part::OrificeFloor { gate: true, .. })
+            );
+            if !gated {
+                return Err(bad(
+                    &format!("{key}.open"),
+                    format!("'{g}' is not a gated part in [geometry]"),
+                ));
+            }
+        }
+    }
+    for f in &s.output.fields {
+        if !FIELDS.contains(&f.as_str()) {
+            return Err(bad(
+                "output.fields",
+                format!("unknown field '{f}': allowed {}", FIELDS.join(", ")),
+            ));
+        }
+    }
+    positive("output.interval", s.output.interval.si)?;
+    Ok(())
+}

@@ -1,0 +1,139 @@
+//! Scene files: the shipped examples load; every class of bad input gives an error naming the
+//! file, line or key.
+
+use grainsph::scene::{self, Part, SceneError};
+use std::path::{Path, PathBuf};
+
+fn tmp_law() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("grainsph-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("law.json");
+    std::fs::write(&p, "{}").unwrap();
+    p
+}
+
+fn law_override() -> String {
+    format!("grains.law=\"{}\"", tmp_law().display())
+}
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(name)
+}
+
+#[test]
+fn shipped_examples_load_with_their_table_1_values() {
+    for f in ["hopper.toml", "pile.toml"] {
+        let l = scene::load(&example(f), &[law_override()]).unwrap_or_else(|e| panic!("{f}: {e}"));
+        // Unit conversion is one multiplication: equal to 1 ulp-level relative error.
+        let close = |a: f64, b: f64| ((a - b) / b).abs() < 1e-15;
+        assert!(close(l.scene.resolution.h0.unwrap().si, 1.67e-3));
+        assert!(close(l.scene.grains.diameter.si, 200e-6));
+    }
+}
+
+#[test]
+fn set_overrides_a_nested_key_and_a_stage_by_name() {
+    let l = scene::load(
+        &example("hopper.toml"),
+        &[
+            law_override(),
+            "geometry.slit.width=0.008".into(),
+            "stages.discharge.duration=\"0.5 s\"".into(),
+        ],
+    )
+    .unwrap();
+    match &l.scene.geometry["slit"] {
+        Part::SlitFloor { width, .. } => assert_eq!(width.si, 0.008),
+        p => panic!("slit is {p:?}"),
+    }
+    assert_eq!(l.scene.stages[1].duration.unwrap().si, 0.5);
+}
+
+fn hopper_text() -> String {
+    std::fs::read_to_string(example("hopper.toml")).unwrap()
+}
+
+fn load_text(text: &str) -> Result<scene::LoadedScene, SceneError> {
+    scene::load_str(text, &example("hopper.toml"), &[law_override()])
+}
+
+#[test]
+fn unknown_key_names_its_line() {
+    let text = hopper_text().replace("courant = 0.3", "courant = 0.3\ncourrant = 0.2");
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("courrant"))
+        .unwrap()
+        + 1;
+    match load_text(&text) {
+        Err(SceneError::Parse { line: l, msg, .. }) => {
+            assert_eq!(l, line);
+            assert!(msg.contains("courrant"), "{msg}");
+        }
+        other => panic!("expected a parse error, got {other:?}"),
+    }
+}
+
+#[test]
+fn wrong_unit_is_rejected_with_the_allowed_ones() {
+    let text = hopper_text().replace("width = \"10 mm\"", "width = \"10 ms\"");
+    let err = load_text(&text).unwrap_err().to_string();
+    assert!(
+        err.contains("wrong unit 'ms'") && err.contains("mm"),
+        "{err}"
+    );
+    assert!(err.contains("hopper.toml:"), "{err}");
+}
+
+#[test]
+fn fill_overlapping_the_floor_is_rejected() {
+    let text = hopper_text().replace(
+        "min = [0.0, 0.0, \"150 mm\"]",
+        "min = [0.0, 0.0, \"140 mm\"]",
+    );
+    match load_text(&text) {
+        Err(SceneError::Invalid { key, msg, .. }) => {
+            assert_eq!(key, "sources.bed");
+            assert!(msg.contains("geometry.slit"), "{msg}");
+        }
+        other => panic!("expected an overlap error, got {other:?}"),
+    }
+}
+
+#[test]
+fn missing_law_is_rejected() {
+    let err = scene::load(
+        &example("hopper.toml"),
+        &["grains.law=\"/nonexistent/law.json\"".into()],
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&err, SceneError::Invalid { key, .. } if key == "grains.law"),
+        "{err}"
+    );
+}
+
+#[test]
+fn override_of_an_absent_table_is_an_error() {
+    let err = scene::load(
+        &example("hopper.toml"),
+        &[law_override(), "geometry.nozzle.width=1".into()],
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&err, SceneError::Override { msg, .. } if msg.contains("nozzle")),
+        "{err}"
+    );
+}
+
+#[test]
+fn opening_an_ungated_part_is_rejected() {
+    let text = hopper_text().replace("gate = true", "gate = false");
+    let err = load_text(&text).unwrap_err();
+    assert!(
+        matches!(&err, SceneError::Invalid { key, .. } if key == "stages.discharge.open"),
+        "{err}"
+    );
+}
