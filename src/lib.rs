@@ -7,6 +7,7 @@
 
 pub mod law;
 pub mod measure;
+pub mod output;
 pub mod plot;
 pub mod samples;
 pub mod scene;

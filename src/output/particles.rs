@@ -1,0 +1,295 @@
+//! Particle time series in HDF5 with an XDMF index, so ParaView opens `NAME.xdmf` directly and
+//! Python reads `NAME.h5` with h5py.
+//!
+//! Layout: root attribute `provenance` (JSON: law, scene, code version, parameters); group
+//! `/frames/NNNNNN` per output time with attribute `time` (s) and datasets `positions` (N x 3, m),
+//! `velocities` (N x 3, m/s), scalar fields (N) and symmetric tensors (N x 6, order xx yy zz xy yz zx).
+//! N may change between frames (outflow removes particles).
+
+use super::OutputError;
+use hdf5::types::VarLenUnicode;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+/// One output frame; all slices have one entry per particle.
+pub struct Frame<'a> {
+    /// Simulation time, s.
+    pub time: f64,
+    /// Positions, m.
+    pub positions: &'a [[f64; 3]],
+    /// Vector fields (name, values), e.g. velocities.
+    pub vectors: Vec<(&'a str, &'a [[f64; 3]])>,
+    /// Scalar fields (name, values), e.g. density, h, mass.
+    pub scalars: Vec<(&'a str, &'a [f64])>,
+    /// Symmetric tensors (name, xx yy zz xy yz zx), e.g. stress, strain.
+    pub tensors: Vec<(&'a str, &'a [[f64; 6]])>,
+}
+
+struct FrameIndex {
+    time: f64,
+    n: usize,
+    vectors: Vec<String>,
+    scalars: Vec<String>,
+    tensors: Vec<String>,
+}
+
+/// Writes frames to `BASE.h5` and keeps `BASE.xdmf` current after every frame (a run that
+/// stops early still leaves a viewable file).
+pub struct SeriesWriter {
+    file: hdf5::File,
+    h5_path: PathBuf,
+    xdmf_path: PathBuf,
+    index: Vec<FrameIndex>,
+}
+
+fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
+    move |e| OutputError::Hdf5 {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    }
+}
+
+impl SeriesWriter {
+    /// Create `base.h5` and `base.xdmf` (overwriting), recording `provenance` (JSON text).
+    pub fn create(base: &Path, provenance: &str) -> Result<Self, OutputError> {
+        let h5_path = base.with_extension("h5");
+        let xdmf_path = base.with_extension("xdmf");
+        let e = h5err(&h5_path);
+        let file = hdf5::File::create(&h5_path).map_err(&e)?;
+        let s = VarLenUnicode::from_str(provenance).map_err(|err| OutputError::Hdf5 {
+            path: h5_path.display().to_string(),
+            msg: format!("provenance string: {err}"),
+        })?;
+        file.new_attr::<VarLenUnicode>()
+            .shape(())
+            .create("provenance")
+            .map_err(&e)?
+            .write_scalar(&s)
+            .map_err(&e)?;
+        file.create_group("frames").map_err(&e)?;
+        drop(e);
+        Ok(SeriesWriter {
+            file,
+            h5_path,
+            xdmf_path,
+            index: Vec::new(),
+        })
+    }
+
+    /// Path of the HDF5 file.
+    pub fn h5_path(&self) -> &Path {
+        &self.h5_path
+    }
+
+    /// Append a frame.
+    pub fn write(&mut self, f: &Frame) -> Result<(), OutputError> {
+        let n = f.positions.len();
+        let check = |name: &str, got: usize| {
+            if got == n {
+                Ok(())
+            } else {
+                Err(OutputError::Shape {
+                    time: f.time,
+                    field: name.to_string(),
+                    got,
+                    want: n,
+                })
+            }
+        };
+        for (name, v) in &f.vectors {
+            check(name, v.len())?;
+        }
+        for (name, v) in &f.scalars {
+            check(name, v.len())?;
+        }
+        for (name, v) in &f.tensors {
+            check(name, v.len())?;
+        }
+        let e = h5err(&self.h5_path);
+        let g = self
+            .file
+            .group("frames")
+            .map_err(&e)?
+            .create_group(&format!("{:06}", self.index.len()))
+            .map_err(&e)?;
+        g.new_attr::<f64>()
+            .shape(())
+            .create("time")
+            .map_err(&e)?
+            .write_scalar(&f.time)
+            .map_err(&e)?;
+        let put = |name: &str, cols: usize, flat: &[f64]| -> Result<(), OutputError> {
+            let ds = g
+                .new_dataset::<f64>()
+                .shape([n, cols])
+                .create(name)
+                .map_err(&e)?;
+            if n > 0 {
+                ds.write_raw(flat).map_err(&e)?;
+            }
+            Ok(())
+        };
+        put("positions", 3, f.positions.as_flattened())?;
+        for (name, v) in &f.vectors {
+            put(name, 3, v.as_flattened())?;
+        }
+        for (name, v) in &f.scalars {
+            let ds = g
+                .new_dataset::<f64>()
+                .shape([n])
+                .create(*name)
+                .map_err(&e)?;
+            if n > 0 {
+                ds.write_raw(v).map_err(&e)?;
+            }
+        }
+        for (name, v) in &f.tensors {
+            put(name, 6, v.as_flattened())?;
+        }
+        self.file.flush().map_err(&e)?;
+        self.index.push(FrameIndex {
+            time: f.time,
+            n,
+            vectors: f.vectors.iter().map(|v| v.0.to_string()).collect(),
+            scalars: f.scalars.iter().map(|v| v.0.to_string()).collect(),
+            tensors: f.tensors.iter().map(|v| v.0.to_string()).collect(),
+        });
+        self.write_xdmf()
+    }
+
+    fn write_xdmf(&self) -> Result<(), OutputError> {
+        let h5 = self
+            .h5_path
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let mut x = String::new();
+        x.push_str("<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n<Domain>\n");
+        x.push_str(
+            "<Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n",
+        );
+        for (k, fr) in self.index.iter().enumerate() {
+            let p = format!("{h5}:/frames/{k:06}");
+            let item = |name: &str, cols: usize| {
+                let dims = if cols == 1 {
+                    format!("{}", fr.n)
+                } else {
+                    format!("{} {cols}", fr.n)
+                };
+                format!("<DataItem Dimensions=\"{dims}\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">{p}/{name}</DataItem>")
+            };
+            let _ = writeln!(
+                x,
+                "<Grid Name=\"t{k}\" GridType=\"Uniform\">\n<Time Value=\"{}\"/>",
+                fr.time
+            );
+            let _ = writeln!(
+                x,
+                "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"{}\"/>",
+                fr.n
+            );
+            let _ = writeln!(
+                x,
+                "<Geometry GeometryType=\"XYZ\">{}</Geometry>",
+                item("positions", 3)
+            );
+            for (names, kind, cols) in [
+                (&fr.vectors, "Vector", 3),
+                (&fr.scalars, "Scalar", 1),
+                (&fr.tensors, "Tensor6", 6),
+            ] {
+                for name in names {
+                    let _ = writeln!(
+                        x,
+                        "<Attribute Name=\"{name}\" AttributeType=\"{kind}\" Center=\"Node\">{}</Attribute>",
+                        item(name, cols)
+                    );
+                }
+            }
+            x.push_str("</Grid>\n");
+        }
+        x.push_str("</Grid>\n</Domain>\n</Xdmf>\n");
+        std::fs::write(&self.xdmf_path, x).map_err(|source| OutputError::Io {
+            path: self.xdmf_path.display().to_string(),
+            source,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Written fields read back bit-exactly, with the frame's time and the provenance, and the
+    /// XDMF names every dataset it points to.
+    #[test]
+    fn series_round_trip() {
+        let dir = std::env::temp_dir().join(format!("grainsph-h5-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = dir.join("run");
+        let pos = [[0.0, 1.0, 2.0], [3.0, 4.0, 5.5]];
+        let vel = [[0.1, 0.2, 0.3], [-0.1, -0.2, -0.3]];
+        let rho = [1500.0, 1510.25];
+        let sig = [
+            [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            [6.0, 5.0, 4.0, 3.0, 2.0, 1.0],
+        ];
+        {
+            let mut w = SeriesWriter::create(&base, "{\"law\":\"x\"}").unwrap();
+            for t in [0.0, 0.01] {
+                w.write(&Frame {
+                    time: t,
+                    positions: &pos,
+                    vectors: vec![("velocities", &vel)],
+                    scalars: vec![("density", &rho)],
+                    tensors: vec![("stress", &sig)],
+                })
+                .unwrap();
+            }
+        }
+        let f = hdf5::File::open(base.with_extension("h5")).unwrap();
+        let prov: VarLenUnicode = f.attr("provenance").unwrap().read_scalar().unwrap();
+        assert_eq!(prov.as_str(), "{\"law\":\"x\"}");
+        let g = f.group("frames/000001").unwrap();
+        assert_eq!(g.attr("time").unwrap().read_scalar::<f64>().unwrap(), 0.01);
+        assert_eq!(
+            g.dataset("positions").unwrap().read_raw::<f64>().unwrap(),
+            pos.as_flattened()
+        );
+        assert_eq!(
+            g.dataset("stress").unwrap().read_raw::<f64>().unwrap(),
+            sig.as_flattened()
+        );
+        assert_eq!(
+            g.dataset("density").unwrap().read_raw::<f64>().unwrap(),
+            rho
+        );
+        let x = std::fs::read_to_string(base.with_extension("xdmf")).unwrap();
+        assert_eq!(x.matches("<Grid Name=\"t").count(), 2);
+        assert!(x.contains("run.h5:/frames/000001/stress") && x.contains("Tensor6"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn ragged_frame_is_rejected() {
+        let dir = std::env::temp_dir().join(format!("grainsph-h5r-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut w = SeriesWriter::create(&dir.join("r"), "{}").unwrap();
+        let err = w
+            .write(&Frame {
+                time: 0.5,
+                positions: &[[0.0; 3]; 3],
+                vectors: vec![],
+                scalars: vec![("density", &[1.0, 2.0])],
+                tensors: vec![],
+            })
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("'density' has 2 entries, expected 3"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
