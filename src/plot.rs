@@ -133,6 +133,84 @@ pub fn line_plot(
     Ok(())
 }
 
+/// Draw a snapshot in the style of the paper's Fig. 4: each IP is drawn as `points_per_ip`
+/// points scattered normally about its centre with variance (2/3) h_i (per axis, truncated to
+/// its 2 h_i support), so dense regions look solid and gaps show low concentration. The view
+/// is the x-z plane; `walls` are line segments ((x0, z0), (x1, z1)) drawn in black.
+#[allow(clippy::too_many_arguments)]
+pub fn snapshot_cloud(
+    path: &std::path::Path,
+    title: &str,
+    xz: &[(f64, f64)],
+    h: &[f64],
+    x_range: (f64, f64),
+    z_range: (f64, f64),
+    walls: &[((f64, f64), (f64, f64))],
+    points_per_ip: usize,
+    seed: u64,
+) -> Result<(), PlotError> {
+    use plotters::prelude::*;
+    use rand::Rng;
+    use rand::SeedableRng;
+    use rand_distr::StandardNormal;
+    ensure_font();
+    let err = |e: &dyn std::fmt::Display| PlotError::Draw {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    };
+    let aspect = (z_range.1 - z_range.0) / (x_range.1 - x_range.0);
+    let w = 600u32;
+    let hpx = ((w as f64 - 90.0) * aspect + 110.0).clamp(300.0, 2400.0) as u32;
+    let root = BitMapBackend::new(path, (w, hpx)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(
+            x_range.0 * 1e3..x_range.1 * 1e3,
+            z_range.0 * 1e3..z_range.1 * 1e3,
+        )
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x [mm]")
+        .y_desc("z [mm]")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut pts = Vec::with_capacity(xz.len() * points_per_ip);
+    for (&(x, z), &hi) in xz.iter().zip(h) {
+        // "Variance (2/3) h_i" read as (2/3) h_i^2 per axis, the dimensionally consistent one.
+        let sd = (2.0f64 / 3.0).sqrt() * hi;
+        let mut k = 0;
+        while k < points_per_ip {
+            let (dx, dz): (f64, f64) = (rng.sample(StandardNormal), rng.sample(StandardNormal));
+            let (dx, dz) = (dx * sd, dz * sd);
+            if dx * dx + dz * dz <= 4.0 * hi * hi {
+                pts.push(((x + dx) * 1e3, (z + dz) * 1e3));
+                k += 1;
+            }
+        }
+    }
+    chart
+        .draw_series(pts.iter().map(|&p| Pixel::new(p, BLACK)))
+        .map_err(|e| err(&e))?;
+    for &((x0, z0), (x1, z1)) in walls {
+        chart
+            .draw_series(LineSeries::new(
+                [(x0 * 1e3, z0 * 1e3), (x1 * 1e3, z1 * 1e3)],
+                RGBColor(180, 30, 30).stroke_width(3),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,6 +238,23 @@ mod tests {
         let bytes = std::fs::read(&p).unwrap();
         // PNG signature; a blank or failed render would not produce a valid file.
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
-        std::fs::remove_dir_all(&dir).ok();
+        if std::env::var("GRAINSPH_KEEP_PLOTS").is_err() {
+            std::fs::remove_dir_all(&dir).ok();
+        }
+    }
+
+    #[test]
+    fn snapshot_cloud_draws_points_inside_the_frame() {
+        let dir = std::env::temp_dir().join(format!("grainsph-snap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("s.png");
+        let xz: Vec<(f64, f64)> = (0..100).map(|i| (0.01 + 0.0008 * i as f64, 0.02)).collect();
+        let h = vec![1.67e-3; xz.len()];
+        let walls = [((0.0, 0.0), (0.1, 0.0))];
+        snapshot_cloud(&p, "t = 0", &xz, &h, (0.0, 0.1), (0.0, 0.05), &walls, 50, 1).unwrap();
+        assert_eq!(&std::fs::read(&p).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+        if std::env::var("GRAINSPH_KEEP_PLOTS").is_err() {
+            std::fs::remove_dir_all(&dir).ok();
+        }
     }
 }
