@@ -133,6 +133,9 @@ pub fn line_plot(
     Ok(())
 }
 
+/// A wall segment ((x0, z0), (x1, z1)) in a snapshot, m.
+pub type Segment = ((f64, f64), (f64, f64));
+
 /// Draw a snapshot in the style of the paper's Fig. 4: each IP is drawn as `points_per_ip`
 /// points scattered normally about its centre with variance (2/3) h_i (per axis, truncated to
 /// its 2 h_i support), so dense regions look solid and gaps show low concentration. The view
@@ -145,7 +148,7 @@ pub fn snapshot_cloud(
     h: &[f64],
     x_range: (f64, f64),
     z_range: (f64, f64),
-    walls: &[((f64, f64), (f64, f64))],
+    walls: &[Segment],
     points_per_ip: usize,
     seed: u64,
 ) -> Result<(), PlotError> {
