@@ -2,6 +2,7 @@
 //! solver settings, stages and outputs; loaded, overridden (`--set key=value`) and checked as a
 //! whole before step 0.
 
+pub mod build;
 pub mod schema;
 pub mod units;
 mod validate;
