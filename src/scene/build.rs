@@ -132,10 +132,9 @@ impl Pour {
                     let a = std::f64::consts::TAU * rng.gen::<f64>();
                     [c[0] + r * a.cos(), c[1] + r * a.sin(), c[2] - drop]
                 }
-                ExitShape::Strip { y_min_um, y_max_um } => {
+                ExitShape::Strip { y_min, y_max } => {
                     let x = c[0] + self.radius * (2.0 * rng.gen::<f64>() - 1.0);
-                    let y =
-                        (y_min_um as f64 + (y_max_um - y_min_um) as f64 * rng.gen::<f64>()) * 1e-6;
+                    let y = y_min + (y_max - y_min) * rng.gen::<f64>();
                     [x, y, c[2] - drop]
                 }
                 ExitShape::Segment => [
