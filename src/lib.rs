@@ -5,7 +5,9 @@
 //! See `ARCHITECTURE.md` for the module map.
 #![warn(missing_docs)]
 
+pub mod dem;
 pub mod law;
+pub mod output;
 pub mod plot;
 pub mod samples;
 

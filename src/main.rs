@@ -16,6 +16,10 @@ struct Cli {
 enum Cmd {
     /// Print the code version.
     Version,
+    /// Turn DEM runs (LIGGGHTS/LAMMPS outputs) into calibration samples (.csv or .h5).
+    Ingest(grainsph::dem::cli::IngestArgs),
+    /// Measure DEM dump reading speed (MB/s) on a file.
+    BenchIngest(grainsph::dem::cli::BenchIngestArgs),
 }
 
 fn main() {
@@ -25,6 +29,12 @@ fn main() {
             println!("{}", grainsph::code_version());
             Ok(())
         }
+        Cmd::Ingest(a) => grainsph::dem::cli::run_ingest(&a)
+            .map(|s| print!("{s}"))
+            .map_err(anyhow::Error::from),
+        Cmd::BenchIngest(a) => grainsph::dem::cli::run_bench_ingest(&a)
+            .map(|s| println!("{s}"))
+            .map_err(anyhow::Error::from),
     };
     if let Err(e) = res {
         eprintln!("error: {e:#}");
