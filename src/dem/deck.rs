@@ -329,8 +329,15 @@ impl Deck {
                                 }
                                 if matches!(
                                     a,
-                                    "mode" | "ave" | "start" | "off" | "overwrite" | "title1"
-                                        | "title2" | "title3" | "format"
+                                    "mode"
+                                        | "ave"
+                                        | "start"
+                                        | "off"
+                                        | "overwrite"
+                                        | "title1"
+                                        | "title2"
+                                        | "title3"
+                                        | "format"
                                 ) {
                                     in_values = false;
                                 }
@@ -445,9 +452,7 @@ impl Deck {
         self.ave_times
             .iter()
             .find(|a| a.file.as_deref().map(base) == Some(name))
-            .or_else(|| {
-                fix_id.and_then(|id| self.ave_times.iter().find(|a| a.id == id))
-            })
+            .or_else(|| fix_id.and_then(|id| self.ave_times.iter().find(|a| a.id == id)))
     }
 
     /// The dump writing `file` (the name may have had `.gz` added after the run).

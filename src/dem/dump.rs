@@ -200,10 +200,7 @@ impl DumpReader {
             return Err(self.truncated(what));
         }
         if !self.buf.trim_start().starts_with(item) {
-            return Err(self.format(format!(
-                "expected '{item}', found '{}'",
-                self.buf.trim()
-            )));
+            return Err(self.format(format!("expected '{item}', found '{}'", self.buf.trim())));
         }
         Ok(())
     }
@@ -255,12 +252,16 @@ impl DumpReader {
             return Err(self.truncated("frame (no count)"));
         }
         let count_line = self.lines.line();
-        let count = self.buf.trim().parse::<u64>().map_err(|_| DemError::NotANumber {
-            path: path.clone(),
-            line: count_line,
-            field: format!("number of {}", kind.rows_word()),
-            value: self.buf.trim().to_string(),
-        })?;
+        let count = self
+            .buf
+            .trim()
+            .parse::<u64>()
+            .map_err(|_| DemError::NotANumber {
+                path: path.clone(),
+                line: count_line,
+                field: format!("number of {}", kind.rows_word()),
+                value: self.buf.trim().to_string(),
+            })?;
         if kind == DumpKind::Atoms {
             // A periodic cell keeps its grains: a changing count means atoms were lost.
             if let Some(n0) = self.first_count {
@@ -269,8 +270,7 @@ impl DumpReader {
                         path,
                         line: count_line,
                         step,
-                        what: "number of atoms changed from the first frame (atoms lost?)"
-                            .into(),
+                        what: "number of atoms changed from the first frame (atoms lost?)".into(),
                         expected: n0,
                         found: count,
                     });
@@ -283,7 +283,11 @@ impl DumpReader {
         let mut lo = [0.0; 3];
         let mut hi = [0.0; 3];
         let mut tilt = [0.0; 3];
-        let names = [["xlo", "xhi", "xy"], ["ylo", "yhi", "xz"], ["zlo", "zhi", "yz"]];
+        let names = [
+            ["xlo", "xhi", "xy"],
+            ["ylo", "yhi", "xz"],
+            ["zlo", "zhi", "yz"],
+        ];
         for d in 0..3 {
             if !self.advance()? {
                 return Err(self.truncated("frame (BOX BOUNDS)"));

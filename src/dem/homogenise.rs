@@ -18,8 +18,8 @@ use super::kinematics::{
 };
 use super::meaning::{dump_columns, series_columns, Columns, Meaning, UserMap};
 use super::stress::{
-    from_pressure_vector, from_stress_atom_sum, love_weber, max_abs_diff, min_image, pressure,
-    KineticMoments,
+    from_pressure_vector, from_stress_atom_sum, love_weber_full, max_abs_diff, min_image, pressure,
+    symmetrise, upper_as_symmetric, KineticMoments,
 };
 use super::text::head_lines;
 use super::timeseries::{self, sniff as sniff_series};
@@ -110,7 +110,10 @@ fn looks_like_deck(path: &Path, lines: &[String]) -> bool {
     }
     lines.iter().any(|l| {
         let w = l.split_ascii_whitespace().next().unwrap_or("");
-        matches!(w, "atom_style" | "units" | "read_restart" | "create_box" | "boundary")
+        matches!(
+            w,
+            "atom_style" | "units" | "read_restart" | "create_box" | "boundary"
+        )
     })
 }
 
@@ -578,7 +581,13 @@ fn atom_cols(path: &Path, frame: &Frame, cols: &Columns) -> Result<AtomCols> {
 }
 
 /// Positions of a frame's atoms in lab coordinates.
-fn atom_position(f: &Frame, i: usize, ac: &AtomCols, h: &Matrix3<f64>, lo: [f64; 3]) -> Option<Vector3<f64>> {
+fn atom_position(
+    f: &Frame,
+    i: usize,
+    ac: &AtomCols,
+    h: &Matrix3<f64>,
+    lo: [f64; 3],
+) -> Option<Vector3<f64>> {
     let r = f.row(i);
     if let Some([a, b, c]) = ac.pos {
         return Some(Vector3::new(r[a], r[b], r[c]));
@@ -587,12 +596,7 @@ fn atom_position(f: &Frame, i: usize, ac: &AtomCols, h: &Matrix3<f64>, lo: [f64;
     Some(Vector3::new(lo[0], lo[1], lo[2]) + h * Vector3::new(r[a], r[b], r[c]))
 }
 
-fn process_atoms(
-    f: &Frame,
-    ac: &AtomCols,
-    rho_p_deck: Option<f64>,
-    rec: &mut Record,
-) {
+fn process_atoms(f: &Frame, ac: &AtomCols, rho_p_deck: Option<f64>, rec: &mut Record) {
     let (cell, lo) = f.bounds.cell();
     let h = cell.h();
     let n = f.n_rows();
@@ -619,7 +623,8 @@ fn process_atoms(
                 sum_s[k] += r[idx[k]];
             }
         }
-        if let (true, Some(x), Some([a, b, c])) = (have_m, atom_position(f, i, ac, &h, lo), ac.vel) {
+        if let (true, Some(x), Some([a, b, c])) = (have_m, atom_position(f, i, ac, &h, lo), ac.vel)
+        {
             km.add(m, &x, &Vector3::new(r[a], r[b], r[c]));
         }
     }
@@ -666,7 +671,10 @@ fn contact_cols(path: &Path, frame: &Frame, cols: &Columns) -> Result<ContactCol
         normal: cols.find3(Meaning::ForceNormal),
         tangential: cols.find3(Meaning::ForceTangential),
     };
-    let no_meaning = cols.meanings.iter().all(|m| m.is_none() || *m == Some(Meaning::Ignored));
+    let no_meaning = cols
+        .meanings
+        .iter()
+        .all(|m| m.is_none() || *m == Some(Meaning::Ignored));
     if no_meaning {
         return Err(cols.unknown_error(path));
     }
@@ -745,7 +753,10 @@ fn process_contacts(
                 ap.map.get(&id).copied().ok_or_else(|| DemError::Format {
                     path: path.to_path_buf(),
                     line: f.header_line + 1 + i as u64,
-                    msg: format!("step {}: contact names atom {id}, absent from the atom dump", f.step),
+                    msg: format!(
+                        "step {}: contact names atom {id}, absent from the atom dump",
+                        f.step
+                    ),
                 })
             };
             min_image(&(get(a)? - get(b)?), &h, &h_inv)
@@ -755,7 +766,7 @@ fn process_contacts(
         }
         pairs.push((l, force));
     }
-    rec.lw = Some(love_weber(pairs, 1.0));
+    rec.lw = Some(love_weber_full(pairs, 1.0));
     rec.n_contacts = Some(touching);
     Ok(())
 }
@@ -774,7 +785,11 @@ fn engine_of(src: &RunSources, deck: Option<&Deck>) -> Option<String> {
     })
 }
 
-fn read_run(src: RunSources, opts: &IngestOptions, pb: Option<&indicatif::ProgressBar>) -> Result<RunData> {
+fn read_run(
+    src: RunSources,
+    opts: &IngestOptions,
+    pb: Option<&indicatif::ProgressBar>,
+) -> Result<RunData> {
     let deck = match &src.deck {
         Some(p) => Some(Deck::read(p)?),
         None => None,
@@ -789,8 +804,16 @@ fn read_run(src: RunSources, opts: &IngestOptions, pb: Option<&indicatif::Progre
             msg: format!(
                 "one atom dump and one contact dump per run are supported; found atoms: [{}], \
                  contacts: [{}] (put other outputs in their own run folder)",
-                src.atoms.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
-                src.contacts.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+                src.atoms
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                src.contacts
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         });
     }
@@ -909,7 +932,13 @@ fn read_run(src: RunSources, opts: &IngestOptions, pb: Option<&indicatif::Progre
             let want_ids = need_ids(&ccols);
             let mut ids: Option<IdPositions> = None;
             while a_has && af.step <= cf.step {
-                let got = handle_atoms(&af, &mut acols, &mut recs, want_ids && af.step == cf.step, &mut diameters)?;
+                let got = handle_atoms(
+                    &af,
+                    &mut acols,
+                    &mut recs,
+                    want_ids && af.step == cf.step,
+                    &mut diameters,
+                )?;
                 if got.is_some() {
                     ids = got;
                 }
@@ -920,15 +949,29 @@ fn read_run(src: RunSources, opts: &IngestOptions, pb: Option<&indicatif::Progre
                 Some(c) => c,
                 None => cf.bounds.cell().0,
             };
-            process_contacts(&cpath, &cf, ccols.as_ref().unwrap(), &cell, ids.as_ref(), rec, &mut notes)?;
-            tick(pb, base_bytes + cr.disk_bytes() + atoms.as_ref().map(|a| a.disk_bytes()).unwrap_or(0));
+            process_contacts(
+                &cpath,
+                &cf,
+                ccols.as_ref().unwrap(),
+                &cell,
+                ids.as_ref(),
+                rec,
+                &mut notes,
+            )?;
+            tick(
+                pb,
+                base_bytes + cr.disk_bytes() + atoms.as_ref().map(|a| a.disk_bytes()).unwrap_or(0),
+            );
         }
         base_bytes += cr.disk_bytes();
     }
     while a_has {
         handle_atoms(&af, &mut acols, &mut recs, false, &mut diameters)?;
         a_has = atoms.as_mut().unwrap().next_frame(&mut af)?;
-        tick(pb, base_bytes + atoms.as_ref().map(|a| a.disk_bytes()).unwrap_or(0));
+        tick(
+            pb,
+            base_bytes + atoms.as_ref().map(|a| a.disk_bytes()).unwrap_or(0),
+        );
     }
     if let Some(pb) = pb {
         pb.inc(0);
@@ -963,7 +1006,11 @@ fn build_run(
         let ok = r.cell.is_some() && (!any_precise || r.cell_precise);
         if ok {
             states.push((step, r));
-        } else if r.cell.is_some() || r.lw.is_some() || r.stress_atom.is_some() || r.pressure.is_some() {
+        } else if r.cell.is_some()
+            || r.lw.is_some()
+            || r.stress_atom.is_some()
+            || r.pressure.is_some()
+        {
             unmatched += 1;
         }
     }
@@ -1052,14 +1099,17 @@ fn build_run(
         cells.push(r.cell.unwrap());
         rs.push(r);
     }
-    let mut diameters = deck.as_ref().map(|d| d.diameters.clone()).unwrap_or_default();
+    let mut diameters = deck
+        .as_ref()
+        .map(|d| d.diameters.clone())
+        .unwrap_or_default();
     if diameters.is_empty() {
         diameters = dump_diameters;
     }
     diameters.sort_by(|a, b| a.total_cmp(b));
     diameters.dedup();
-    let mean_diameter = (!diameters.is_empty())
-        .then(|| diameters.iter().sum::<f64>() / diameters.len() as f64);
+    let mean_diameter =
+        (!diameters.is_empty()).then(|| diameters.iter().sum::<f64>() / diameters.len() as f64);
     let engine = engine_of(&src, deck.as_ref());
     let report = RunReport {
         name: src.name.clone(),
@@ -1095,13 +1145,18 @@ fn restart_matches(pattern: &str, name: &str) -> bool {
             n.len() >= a.len() + b.len()
                 && n.starts_with(a)
                 && n.ends_with(b)
-                && n[a.len()..n.len() - b.len()].chars().all(|c| c.is_ascii_digit())
+                && n[a.len()..n.len() - b.len()]
+                    .chars()
+                    .all(|c| c.is_ascii_digit())
         }
     }
 }
 
 /// Ingest runs: read and homogenise each, chain restarts, return samples and reports.
-pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sample>, Vec<RunReport>)> {
+pub fn ingest(
+    sources: Vec<RunSources>,
+    opts: &IngestOptions,
+) -> Result<(Vec<Sample>, Vec<RunReport>)> {
     let total: u64 = sources
         .iter()
         .flat_map(|s| s.atoms.iter().chain(s.contacts.iter()))
@@ -1127,7 +1182,11 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
                     arg: format!("--reference {name}={}", r.step),
                     msg: format!(
                         "no run named '{name}' (runs: {})",
-                        sources.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+                        sources
+                            .iter()
+                            .map(|s| s.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     ),
                 });
             }
@@ -1151,10 +1210,14 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
             child.set_position(done);
             child
         });
-        let rd = read_run(s, opts, sub.as_ref().map(|p| {
-            p.set_position(done);
-            p
-        }))?;
+        let rd = read_run(
+            s,
+            opts,
+            sub.as_ref().map(|p| {
+                p.set_position(done);
+                p
+            }),
+        )?;
         done += bytes;
         runs.push(rd);
     }
@@ -1181,7 +1244,10 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
                 .unwrap_or(false);
             if writes && *runs[j].steps.last().unwrap() <= first {
                 // The latest writer before this run starts.
-                if best.map(|b| runs[b].steps.last() < runs[j].steps.last()).unwrap_or(true) {
+                if best
+                    .map(|b| runs[b].steps.last() < runs[j].steps.last())
+                    .unwrap_or(true)
+                {
                     best = Some(j);
                 }
             }
@@ -1260,15 +1326,31 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
         if chain_ref.contains_key(&root) {
             continue;
         }
-        let chain: Vec<usize> = order.iter().copied().filter(|&k| root_of(k) == root).collect();
-        let names: Vec<&str> = chain.iter().map(|&k| runs[k].report.name.as_str()).collect();
+        let chain: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|&k| root_of(k) == root)
+            .collect();
+        let names: Vec<&str> = chain
+            .iter()
+            .map(|&k| runs[k].report.name.as_str())
+            .collect();
         let spec = opts
             .reference
             .iter()
-            .find(|r| r.run.as_deref().map(|n| names.contains(&n)).unwrap_or(false))
+            .find(|r| {
+                r.run
+                    .as_deref()
+                    .map(|n| names.contains(&n))
+                    .unwrap_or(false)
+            })
             .or_else(|| opts.reference.iter().find(|r| r.run.is_none()));
         let found = match spec {
-            None => Some((runs[root].cells[0].h(), runs[root].report.name.clone(), runs[root].steps[0])),
+            None => Some((
+                runs[root].cells[0].h(),
+                runs[root].report.name.clone(),
+                runs[root].steps[0],
+            )),
             Some(spec) => chain.iter().find_map(|&k| {
                 if let Some(rn) = &spec.run {
                     if &runs[k].report.name != rn && !names.contains(&rn.as_str()) {
@@ -1297,7 +1379,10 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
                 .collect();
             return Err(DemError::Argument {
                 arg: format!("--reference {}", spec.step),
-                msg: format!("no recorded state at that step (states: {})", avail.join("; ")),
+                msg: format!(
+                    "no recorded state at that step (states: {})",
+                    avail.join("; ")
+                ),
             });
         };
         chain_ref.insert(root, found);
@@ -1313,7 +1398,11 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
             if let Some(&(ps, pt)) = last_time.get(&p) {
                 let t0 = runs[i].times[0];
                 if t0 < pt {
-                    let dt = runs[i].deck.as_ref().and_then(|d| d.timestep).unwrap_or(0.0);
+                    let dt = runs[i]
+                        .deck
+                        .as_ref()
+                        .and_then(|d| d.timestep)
+                        .unwrap_or(0.0);
                     t_offset = pt + (runs[i].steps[0] - ps) as f64 * dt - t0;
                     let pname = runs[p].report.name.clone();
                     runs[i].report.notes.push(format!(
@@ -1337,6 +1426,7 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
         let mut sa_agree = Agreement::default();
         let mut run_samples = Vec::with_capacity(hs.len());
         let mut no_stress = 0usize;
+        let mut max_skew = 0.0f64;
         for k in 0..hs.len() {
             let h = &hs[k];
             let step = rd.steps[k];
@@ -1367,23 +1457,29 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
                 None => rho_b / rho_p,
             };
             let kinetic = r.moments.as_ref().map(|m| m.stress(&l, vol));
-            let lw_total = r.lw.map(|c| c / vol + kinetic.unwrap_or_else(Matrix3::zeros));
+            // Samples carry the symmetric part; engines report the upper triangle of the
+            // unsymmetrised sum, so comparisons use that.
+            let lw_total =
+                r.lw.map(|c| symmetrise(&c) / vol + kinetic.unwrap_or_else(Matrix3::zeros));
+            if let Some(c) = r.lw {
+                let skew = (c - c.transpose()) * (0.5 / vol);
+                let p = pressure(&(c / vol)).abs();
+                if p > 0.0 {
+                    max_skew = max_skew.max(skew.abs().max() / p);
+                }
+            }
             let sa = r
                 .stress_atom
                 .map(|(s, kin)| (from_stress_atom_sum(s, vol), kin));
-            let engine = r
-                .pressure
-                .map(|(p, _)| super::stress::symmetrise(&p))
-                .or(sa.map(|(s, _)| s));
+            let engine = r.pressure.map(|(p, _)| p).or(sa.map(|(s, _)| s));
             if let (Some(p), Some(c)) = (r.pressure, r.lw) {
                 // The virial-only engine tensor against the contact part.
-                let p = super::stress::symmetrise(&p.0);
-                lw_agree.add(step, &p, &(c / vol));
+                lw_agree.add(step, &p.0, &upper_as_symmetric(&(c / vol)));
             } else if let (Some((s, _)), Some(c)) = (sa, r.lw) {
-                lw_agree.add(step, &s, &(c / vol));
+                lw_agree.add(step, &s, &upper_as_symmetric(&(c / vol)));
             }
             if let (Some((p, _)), Some((s, _))) = (r.pressure, sa) {
-                sa_agree.add(step, &super::stress::symmetrise(&p), &s);
+                sa_agree.add(step, &p, &s);
             }
             let Some(s) = engine.or(lw_total) else {
                 no_stress += 1;
@@ -1404,10 +1500,7 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
             let p = pressure(&s);
             if let Some(dp) = rd.mean_diameter {
                 if p > 0.0 {
-                    extra.insert(
-                        "I".to_string(),
-                        shear_rate(&d) * dp * (rho_p / p).sqrt(),
-                    );
+                    extra.insert("I".to_string(), shear_rate(&d) * dp * (rho_p / p).sqrt());
                 }
             }
             run_samples.push(Sample {
@@ -1426,6 +1519,13 @@ pub fn ingest(sources: Vec<RunSources>, opts: &IngestOptions) -> Result<(Vec<Sam
             rd.report.notes.push(format!(
                 "{no_stress} state(s) have a cell but no stress (no pressure column, \
                  stress/atom or contacts at that step): no sample"
+            ));
+        }
+        if max_skew > 0.0 {
+            rd.report.notes.push(format!(
+                "contact stress is slightly non-symmetric (tangential forces): largest \
+                 |antisymmetric part| / pressure = {max_skew:.2e}; samples carry the \
+                 engine's upper-triangle shear components (sum l_x f_y / V)"
             ));
         }
         if run_samples.is_empty() {

@@ -87,9 +87,7 @@ pub fn cell_rate(times: &[f64], hs: &[Matrix3<f64>], k: usize) -> Option<Matrix3
     if h1 <= 0.0 || h2 <= 0.0 {
         return Some((hs[b] - hs[a]) / dt);
     }
-    Some(
-        (hs[b] - hs[k]) * (h1 / (h2 * (h1 + h2))) + (hs[k] - hs[a]) * (h2 / (h1 * (h1 + h2))),
-    )
+    Some((hs[b] - hs[k]) * (h1 / (h2 * (h1 + h2))) + (hs[k] - hs[a]) * (h2 / (h1 * (h1 + h2))))
 }
 
 /// Rate of deformation D = (l + l^T)/2.

@@ -497,10 +497,7 @@ pub fn series_columns(
                 for (k, r) in refs.iter().enumerate() {
                     from_deck[k] = match r.strip_prefix('=') {
                         Some(inline) => resolve_expr(inline, deck, 0),
-                        None => d
-                            .variables
-                            .get(r)
-                            .and_then(|x| resolve_expr(x, deck, 0)),
+                        None => d.variables.get(r).and_then(|x| resolve_expr(x, deck, 0)),
                     };
                 }
             }

@@ -4,7 +4,8 @@
 //! Sign conventions of the engines (both tested against each other in `tests/dem_stress.rs`):
 //! - `compute pressure` (LAMMPS and LIGGGHTS): P_ab = (sum m v_a v_b + sum_pairs r_a f_b)/V,
 //!   compression positive already; vector order xx yy zz xy xz yz. The off-diagonals are the
-//!   raw pair sums, not symmetrised: [`from_pressure_vector`] symmetrises.
+//!   raw upper-triangle pair sums sum l_x f_y (not symmetrised; tangential forces make
+//!   sum l_y f_x differ slightly): [`from_pressure_vector`] mirrors them.
 //! - `compute stress/atom`: per-atom stress times volume (Pa m^3), tension positive, order
 //!   xx yy zz xy xz yz: S = -(sum over atoms)/V ([`from_stress_atom_sum`]).
 //! - Love-Weber from contacts: S_ab = (1/V) sum_c l_a f_b with l = x1 - x2 (minimum image) and f
@@ -43,9 +44,10 @@ pub fn min_image(d: &Vector3<f64>, h: &Matrix3<f64>, h_inv: &Matrix3<f64>) -> Ve
     h * s
 }
 
-/// Love-Weber contact stress (1/V) sum_c l f^T, symmetrised; `contacts` yields (branch l from
-/// atom 2 to atom 1, force on atom 1).
-pub fn love_weber<I>(contacts: I, volume: f64) -> Matrix3<f64>
+/// Love-Weber contact stress (1/V) sum_c l f^T, not symmetrised (its antisymmetric part is
+/// the net contact couple of tangential forces); `contacts` yields (branch l from atom 2 to
+/// atom 1, force on atom 1).
+pub fn love_weber_full<I>(contacts: I, volume: f64) -> Matrix3<f64>
 where
     I: IntoIterator<Item = (Vector3<f64>, Vector3<f64>)>,
 {
@@ -53,7 +55,29 @@ where
     for (l, f) in contacts {
         s += l * f.transpose();
     }
-    symmetrise(&s) / volume
+    s / volume
+}
+
+/// Symmetrised Love-Weber stress (the Cauchy stress used in samples).
+pub fn love_weber<I>(contacts: I, volume: f64) -> Matrix3<f64>
+where
+    I: IntoIterator<Item = (Vector3<f64>, Vector3<f64>)>,
+{
+    symmetrise(&love_weber_full(contacts, volume))
+}
+
+/// The engines' view of a tensor: LAMMPS pressure and stress/atom report only the upper
+/// triangle xy xz yz of the unsymmetrised pair sum; this mirrors it into a symmetric tensor,
+/// for comparing a full Love-Weber tensor with them.
+pub fn upper_as_symmetric(m: &Matrix3<f64>) -> Matrix3<f64> {
+    from_lammps6([
+        m[(0, 0)],
+        m[(1, 1)],
+        m[(2, 2)],
+        m[(0, 1)],
+        m[(0, 2)],
+        m[(1, 2)],
+    ])
 }
 
 /// Mass moments of an atom frame from which the kinetic stress relative to any homogeneous
@@ -162,7 +186,11 @@ mod tests {
             let t = i as f64;
             let x = Vector3::new((t * 0.37).sin(), (t * 0.71).cos(), (t * 0.13).sin()) * 1e-3;
             let w = Vector3::new((t * 1.3).cos(), (t * 2.1).sin(), (t * 0.9).cos()) * 1e-4;
-            atoms.push((1e-8 * (1.0 + 0.1 * t), x, l * x + w + Vector3::new(0.01, 0.0, 0.0)));
+            atoms.push((
+                1e-8 * (1.0 + 0.1 * t),
+                x,
+                l * x + w + Vector3::new(0.01, 0.0, 0.0),
+            ));
         }
         let mut km = KineticMoments::new(Vector3::new(5e-4, 5e-4, 5e-4));
         for (m, x, v) in &atoms {

@@ -200,7 +200,5 @@ pub fn head_lines(path: &Path, n: usize) -> Result<Option<Vec<String>>> {
         }
         Err(_) => return Ok(None),
     };
-    Ok(Some(
-        text.lines().take(n).map(|l| l.to_string()).collect(),
-    ))
+    Ok(Some(text.lines().take(n).map(|l| l.to_string()).collect()))
 }

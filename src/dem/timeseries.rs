@@ -164,7 +164,10 @@ pub fn read(path: &Path) -> Result<TimeSeries> {
         SeriesKind::Print
     };
     let fix_id = if kind == SeriesKind::AveTime {
-        header[0].split_ascii_whitespace().last().map(|s| s.to_string())
+        header[0]
+            .split_ascii_whitespace()
+            .last()
+            .map(|s| s.to_string())
     } else {
         None
     };

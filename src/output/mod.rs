@@ -210,7 +210,10 @@ pub fn write_hdf5(path: &Path, samples: &[Sample], runs: &[RunMeta]) -> Result<(
         ];
         let names = ["xx", "yy", "zz", "xy", "yz", "zx"];
         for (t, get) in [
-            ("E", (|s: &Sample| s.e) as fn(&Sample) -> nalgebra::Matrix3<f64>),
+            (
+                "E",
+                (|s: &Sample| s.e) as fn(&Sample) -> nalgebra::Matrix3<f64>,
+            ),
             ("D", |s: &Sample| s.d),
             ("S", |s: &Sample| s.s),
         ] {
