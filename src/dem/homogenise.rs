@@ -478,7 +478,10 @@ fn read_series(
                 }
             }
             if step == ps {
+                // LAMMPS fix print prints again at the next run's setup: keep the row written
+                // during the run (the one consistent with that step's dumps and virial).
                 dups += 1;
+                continue;
             }
         }
         last = Some((step, *line, time.unwrap_or(f64::NEG_INFINITY)));
@@ -520,8 +523,8 @@ fn read_series(
     }
     if dups > 0 {
         notes.push(format!(
-            "{}: {dups} row(s) repeat the previous timestep (written at a run boundary); the \
-             later row is used",
+            "{}: {dups} row(s) repeat the previous timestep (re-printed at a run's setup); the \
+             first row is used",
             path.display()
         ));
     }
@@ -876,7 +879,9 @@ fn read_run(
         }
         let ac = acols.as_ref().unwrap();
         if last_atom_step == Some(af.step) {
+            // Same rule as for time series: the first frame of a repeated step is kept.
             dup_frames += 1;
+            return Ok(None);
         }
         last_atom_step = Some(af.step);
         let rec = recs.entry(af.step).or_default();
@@ -978,7 +983,7 @@ fn read_run(
     }
     if dup_frames > 0 {
         notes.push(format!(
-            "{}: {dup_frames} frame(s) repeat the previous timestep (run boundary); the later \
+            "{}: {dup_frames} frame(s) repeat the previous timestep (run boundary); the first \
              frame is used",
             src.atoms[0].display()
         ));
