@@ -1,0 +1,274 @@
+//! Every bad-input case gives its own error naming the file and line: real fragments of
+//! LIGGGHTS output (tests/fixtures/dem/runs/lig_iso) damaged in one place each.
+
+use grainsph::dem::homogenise::{discover, ingest, IngestOptions};
+use grainsph::dem::meaning::UserMap;
+use grainsph::dem::DemError;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+fn fx(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/dem/runs/lig_iso")
+        .join(p)
+}
+
+fn text(p: &str) -> String {
+    let mut s = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(fx(p)).unwrap())
+        .read_to_string(&mut s)
+        .unwrap();
+    s
+}
+
+/// A fresh run folder named `name` holding the given files.
+fn run_dir(name: &str, files: &[(&str, String)]) -> PathBuf {
+    let d = std::env::temp_dir()
+        .join(format!("grainsph-dem-errors-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    for (f, t) in files {
+        std::fs::write(d.join(f), t).unwrap();
+    }
+    d
+}
+
+fn deck() -> String {
+    std::fs::read_to_string(fx("in.lig_iso")).unwrap()
+}
+
+fn run(dir: &Path) -> DemError {
+    let src = discover(&[dir.to_path_buf()]).unwrap();
+    ingest(src, &IngestOptions::default()).unwrap_err()
+}
+
+fn lines(t: &str) -> Vec<String> {
+    t.lines().map(|l| l.to_string()).collect()
+}
+
+fn join(l: &[String]) -> String {
+    l.join("\n") + "\n"
+}
+
+#[test]
+fn truncated_frame() {
+    // Keep the first frame's 9 header lines and 100 of its 300 atom rows.
+    let l = lines(&text("atoms.dump.gz"));
+    let d = run_dir(
+        "trunc",
+        &[("atoms.dump", join(&l[..109])), ("in.trunc", deck())],
+    );
+    let e = run(&d);
+    assert!(matches!(e, DemError::Truncated { line: 110, .. }), "{e}");
+    let m = e.to_string();
+    assert!(
+        m.contains("atoms.dump") && m.contains("line 110") && m.contains("100 of 300"),
+        "{m}"
+    );
+}
+
+#[test]
+fn truncated_row() {
+    let mut l = lines(&text("atoms.dump.gz"));
+    l.truncate(60);
+    let last = l[59]
+        .split_whitespace()
+        .take(5)
+        .collect::<Vec<_>>()
+        .join(" ");
+    l[59] = last;
+    let d = run_dir(
+        "truncrow",
+        &[("atoms.dump", join(&l)), ("in.truncrow", deck())],
+    );
+    let m = run(&d).to_string();
+    assert!(m.contains("line 60") && m.contains("5 of 16 fields"), "{m}");
+}
+
+#[test]
+fn missing_column_in_time_series() {
+    // cell.txt without its step column (title and rows), and no deck: the file's other
+    // columns are known by name but nothing gives the timestep.
+    let l: Vec<String> = std::fs::read_to_string(fx("cell.txt"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            if w[0] == "#" {
+                format!("# {}", w[2..].join(" "))
+            } else {
+                w[1..].join(" ")
+            }
+        })
+        .collect();
+    let d = run_dir("nostep", &[("cell.txt", join(&l))]);
+    let e = run(&d);
+    assert!(matches!(e, DemError::MissingColumn { line: 1, .. }), "{e}");
+    assert!(
+        e.to_string().contains("'step'") && e.to_string().contains("cell.txt"),
+        "{e}"
+    );
+}
+
+#[test]
+fn missing_force_column_in_contact_dump() {
+    // The contact dump without its force columns (c_pgl[10..12]): Love-Weber cannot be formed.
+    let l: Vec<String> = lines(&text("contacts.dump.gz"))
+        .into_iter()
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            if l.starts_with("ITEM: ENTRIES") {
+                w[..11].join(" ")
+            } else if w.len() == 12 {
+                w[..9].join(" ")
+            } else {
+                l
+            }
+        })
+        .collect();
+    let d = run_dir(
+        "noforce",
+        &[("contacts.dump", join(&l)), ("in.noforce", deck())],
+    );
+    let e = run(&d);
+    assert!(matches!(e, DemError::MissingColumn { line: 9, .. }), "{e}");
+    assert!(e.to_string().contains("contact force"), "{e}");
+}
+
+#[test]
+fn atom_count_mismatch() {
+    // Header says 301 atoms, 300 rows follow, then the next frame starts.
+    let mut l = lines(&text("atoms.dump.gz"));
+    assert_eq!(l[3], "300");
+    l[3] = "301".into();
+    let d = run_dir("count", &[("atoms.dump", join(&l)), ("in.count", deck())]);
+    let e = run(&d);
+    assert!(
+        matches!(
+            e,
+            DemError::CountMismatch {
+                line: 310,
+                expected: 301,
+                found: 300,
+                step: 5000,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // Header says 299: the 300th row is one too many.
+    l[3] = "299".into();
+    let d = run_dir("count2", &[("atoms.dump", join(&l)), ("in.count2", deck())]);
+    let e = run(&d);
+    assert!(
+        matches!(
+            e,
+            DemError::CountMismatch {
+                line: 309,
+                expected: 299,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // Atoms lost between frames.
+    let mut l = lines(&text("atoms.dump.gz"));
+    assert_eq!(l[312], "300");
+    l[312] = "299".into();
+    l.remove(320);
+    assert_eq!(l[309], "ITEM: TIMESTEP");
+    let d = run_dir("lost", &[("atoms.dump", join(&l)), ("in.lost", deck())]);
+    let e = run(&d);
+    assert!(
+        matches!(
+            e,
+            DemError::CountMismatch {
+                line: 313,
+                expected: 300,
+                found: 299,
+                ..
+            }
+        ),
+        "{e}"
+    );
+}
+
+#[test]
+fn non_finite_values() {
+    let mut l = lines(&text("atoms.dump.gz"));
+    let mut w: Vec<String> = l[20].split_whitespace().map(|s| s.to_string()).collect();
+    w[7] = "-nan".into(); // vx
+    l[20] = w.join(" ");
+    let d = run_dir("nan", &[("atoms.dump", join(&l)), ("in.nan", deck())]);
+    let e = run(&d);
+    assert!(matches!(e, DemError::NonFinite { line: 21, .. }), "{e}");
+    assert!(
+        e.to_string().contains("'vx'") && e.to_string().contains("-nan"),
+        "{e}"
+    );
+    // In a time series: named by the title's column name.
+    let mut c = lines(&std::fs::read_to_string(fx("cell.txt")).unwrap());
+    let mut w: Vec<String> = c[30].split_whitespace().map(|s| s.to_string()).collect();
+    w[8] = "inf".into();
+    c[30] = w.join(" ");
+    let d = run_dir("inf", &[("cell.txt", join(&c)), ("in.inf", deck())]);
+    let e = run(&d);
+    assert!(matches!(e, DemError::NonFinite { line: 31, .. }), "{e}");
+    assert!(e.to_string().contains("'pxx'"), "{e}");
+}
+
+#[test]
+fn timestep_going_backwards() {
+    let mut l = lines(&text("atoms.dump.gz"));
+    assert_eq!(l[310], "10000");
+    l[310] = "4000".into();
+    let d = run_dir("back", &[("atoms.dump", join(&l)), ("in.back", deck())]);
+    let e = run(&d);
+    assert!(matches!(e, DemError::Backwards { line: 311, .. }), "{e}");
+    assert!(e.to_string().contains("4000 after 5000"), "{e}");
+    // In a time series.
+    let mut c = lines(&std::fs::read_to_string(fx("cell.txt")).unwrap());
+    c.swap(10, 11);
+    let d = run_dir("backts", &[("cell.txt", join(&c)), ("in.backts", deck())]);
+    let e = run(&d);
+    assert!(matches!(e, DemError::Backwards { line: 12, .. }), "{e}");
+}
+
+#[test]
+fn unidentifiable_columns_are_named() {
+    // fix ave/time output of c_p[1..6] without the deck that says what compute p is.
+    let t = std::fs::read_to_string(fx("pressure.avetime")).unwrap();
+    let d = run_dir("unknown", &[("pressure.avetime", t.clone())]);
+    let e = run(&d);
+    let m = e.to_string();
+    assert!(matches!(e, DemError::UnknownColumns { .. }), "{m}");
+    assert!(
+        m.contains("c_p[1]") && m.contains("c_p[6]") && m.contains("--map pressure.avetime:"),
+        "{m}"
+    );
+    // A user mapping resolves them.
+    let args: Vec<String> = ["pxx", "pyy", "pzz", "pxy", "pxz", "pyz"]
+        .iter()
+        .enumerate()
+        .map(|(k, m)| format!("pressure.avetime:c_p[{}]={m}", k + 1))
+        .collect();
+    let map = UserMap::parse(&args).unwrap();
+    let src = discover(&[d]).unwrap();
+    let e = ingest(
+        src,
+        &IngestOptions {
+            map,
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    // Mapped, the file is understood; the run then lacks a cell, which is its own error.
+    assert!(
+        matches!(e, DemError::Run { .. }) && e.to_string().contains("cell"),
+        "{e}"
+    );
+    // A malformed mapping is rejected with the argument named.
+    let e = UserMap::parse(&["cell.txt:c_p[1]=pressure".to_string()]).unwrap_err();
+    assert!(e.to_string().contains("unknown meaning 'pressure'"), "{e}");
+}
