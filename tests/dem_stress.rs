@@ -45,12 +45,12 @@ fn thermo(log: &str) -> (u64, Cell, f64, [f64; 6]) {
             .map(|k| v[k])
     };
     let mut p = [0.0; 6];
-    for k in 0..6 {
+    for (k, pk) in p.iter_mut().enumerate() {
         let name = names
             .iter()
             .position(|x| x.ends_with(&format!("p[{}]", k + 1)))
             .unwrap();
-        p[k] = v[name];
+        *pk = v[name];
     }
     let cell = Cell {
         lx: get("Lx").unwrap(),

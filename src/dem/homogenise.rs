@@ -383,14 +383,16 @@ fn step_of(v: f64, path: &Path, line: u64) -> Result<u64> {
     Ok(v as u64)
 }
 
-fn read_series(
-    path: &Path,
+/// Merge one time series into the records. Values already present (from a file read
+/// earlier, fix print files first) are kept: fix ave/time writes 6 digits and may average.
+fn read_series_data(
+    ts: timeseries::TimeSeries,
     deck: Option<&Deck>,
     user: &UserMap,
     recs: &mut BTreeMap<u64, Record>,
     notes: &mut Vec<String>,
 ) -> Result<()> {
-    let ts = timeseries::read(path)?;
+    let path = ts.path.as_path();
     let cols = series_columns(
         path,
         ts.names.as_deref(),
@@ -486,10 +488,10 @@ fn read_series(
         }
         last = Some((step, *line, time.unwrap_or(f64::NEG_INFINITY)));
         let r = recs.entry(step).or_default();
-        if let Some(t) = time {
+        if let (Some(t), None) = (time, r.time) {
             r.time = Some(t);
         }
-        if has_cell {
+        if has_cell && !r.cell_precise {
             let g = |k: usize| i_cell[k].map(|i| row[i]).unwrap_or(0.0);
             r.cell = Some(Cell {
                 lx: g(0),
@@ -501,16 +503,16 @@ fn read_series(
             });
             r.cell_precise = true;
         }
-        if let Some(i) = i_vol {
+        if let (Some(i), None) = (i_vol, r.volume) {
             r.volume = Some(row[i]);
         }
-        if let Some(i) = i_mass {
+        if let (Some(i), None) = (i_mass, r.mass) {
             r.mass = Some(row[i]);
         }
-        if let Some(i) = i_n {
+        if let (Some(i), None) = (i_n, r.natoms) {
             r.natoms = Some(step_of(row[i], path, *line)?);
         }
-        if n_p == 6 {
+        if n_p == 6 && r.pressure.is_none() {
             let mut p = [0.0; 6];
             let mut kin = false;
             for k in 0..6 {
@@ -791,7 +793,7 @@ fn engine_of(src: &RunSources, deck: Option<&Deck>) -> Option<String> {
 fn read_run(
     src: RunSources,
     opts: &IngestOptions,
-    pb: Option<&indicatif::ProgressBar>,
+    pb: Option<(&indicatif::ProgressBar, u64)>,
 ) -> Result<RunData> {
     let deck = match &src.deck {
         Some(p) => Some(Deck::read(p)?),
@@ -821,8 +823,14 @@ fn read_run(
         });
     }
     let mut recs: BTreeMap<u64, Record> = BTreeMap::new();
+    let mut series = Vec::new();
     for s in &src.series {
-        read_series(s, deck.as_ref(), &opts.map, &mut recs, &mut notes)?;
+        series.push(timeseries::read(s)?);
+    }
+    // fix print (full precision, instantaneous) before fix ave/time.
+    series.sort_by_key(|t| t.kind == timeseries::SeriesKind::AveTime);
+    for ts in series {
+        read_series_data(ts, deck.as_ref(), &opts.map, &mut recs, &mut notes)?;
     }
     let rho_p_deck = deck.as_ref().and_then(|d| {
         let first = *d.densities.first()?;
@@ -913,9 +921,9 @@ fn read_run(
         }
         Ok(None)
     };
-    let tick = |pb: Option<&indicatif::ProgressBar>, bytes: u64| {
-        if let Some(pb) = pb {
-            pb.set_position(bytes);
+    let tick = |pb: Option<(&indicatif::ProgressBar, u64)>, bytes: u64| {
+        if let Some((pb, offset)) = pb {
+            pb.set_position(offset + bytes);
         }
     };
     if let Some(cr) = contacts.as_mut() {
@@ -977,9 +985,6 @@ fn read_run(
             pb,
             base_bytes + atoms.as_ref().map(|a| a.disk_bytes()).unwrap_or(0),
         );
-    }
-    if let Some(pb) = pb {
-        pb.inc(0);
     }
     if dup_frames > 0 {
         notes.push(format!(
@@ -1209,20 +1214,8 @@ pub fn ingest(
         if let Some(pb) = &pb {
             pb.set_message(s.name.clone());
         }
-        let sub = pb.as_ref().map(|pb| {
-            // Per-run positions are offsets into the whole job.
-            let child = pb.clone();
-            child.set_position(done);
-            child
-        });
-        let rd = read_run(
-            s,
-            opts,
-            sub.as_ref().map(|p| {
-                p.set_position(done);
-                p
-            }),
-        )?;
+        // Progress positions are offsets into the whole job.
+        let rd = read_run(s, opts, pb.as_ref().map(|p| (p, done)))?;
         done += bytes;
         runs.push(rd);
     }
