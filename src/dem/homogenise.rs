@@ -1425,6 +1425,7 @@ pub fn ingest(
         let mut run_samples = Vec::with_capacity(hs.len());
         let mut no_stress = 0usize;
         let mut max_skew = 0.0f64;
+        let mut max_p_lw = 0.0f64;
         for k in 0..hs.len() {
             let h = &hs[k];
             let step = rd.steps[k];
@@ -1461,10 +1462,8 @@ pub fn ingest(
                 r.lw.map(|c| symmetrise(&c) / vol + kinetic.unwrap_or_else(Matrix3::zeros));
             if let Some(c) = r.lw {
                 let skew = (c - c.transpose()) * (0.5 / vol);
-                let p = pressure(&(c / vol)).abs();
-                if p > 0.0 {
-                    max_skew = max_skew.max(skew.abs().max() / p);
-                }
+                max_skew = max_skew.max(skew.abs().max());
+                max_p_lw = max_p_lw.max(pressure(&(c / vol)).abs());
             }
             let sa = r
                 .stress_atom
@@ -1519,11 +1518,13 @@ pub fn ingest(
                  stress/atom or contacts at that step): no sample"
             ));
         }
-        if max_skew > 0.0 {
+        if max_skew > 0.0 && max_p_lw > 0.0 {
             rd.report.notes.push(format!(
                 "contact stress is slightly non-symmetric (tangential forces): largest \
-                 |antisymmetric part| / pressure = {max_skew:.2e}; samples carry the \
-                 engine's upper-triangle shear components (sum l_x f_y / V)"
+                 |antisymmetric part| = {max_skew:.3e} Pa = {:.2e} of the largest contact \
+                 pressure; samples carry the engine's upper-triangle shear components \
+                 (sum l_x f_y / V) where it gives them, the symmetric part otherwise",
+                max_skew / max_p_lw
             ));
         }
         if run_samples.is_empty() {

@@ -229,7 +229,7 @@ pub fn thermo_keyword(e: &str) -> Option<Meaning> {
         "time" => Meaning::Time,
         "vol" | "volume" => Meaning::Volume,
         "mass(all)" | "mass" => Meaning::Mass,
-        "atoms" | "natoms" => Meaning::NAtoms,
+        "atoms" | "natoms" | "count(all)" => Meaning::NAtoms,
         s => {
             if let Some(k) = CELL.iter().position(|c| *c == s) {
                 Meaning::Cell(k)
