@@ -19,6 +19,7 @@ fn hdf5_holds_the_csv_columns_and_provenance() {
         paths: vec![fx("lig_iso"), fx("lig_iso_cont"), fx("lmp_shear")],
         output: dir.join(o),
         reference: vec![],
+        reference_density: None,
         map: vec![],
         quiet: true,
     };

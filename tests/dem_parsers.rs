@@ -298,3 +298,39 @@ fn restart_chain_composes_deformation() {
         .unwrap();
     assert!(at.e.abs().max() < 1e-15);
 }
+
+#[test]
+fn reset_rule_reference_follows_density_along_the_chain() {
+    // --reference-density 1000: a state at or below 1000 kg/m^3 has E = 0; later states are
+    // strained from the last such state, also in the restart continuation.
+    let rho0 = 1000.0;
+    let runs = discover(&[fx("runs/lig_iso"), fx("runs/lig_iso_cont")]).unwrap();
+    let opts = IngestOptions {
+        reference_density: Some(rho0),
+        ..Default::default()
+    };
+    let (s, _) = ingest(runs, &opts).unwrap();
+    let iso = rows("runs/lig_iso/cell.txt");
+    let last_loose = iso.iter().filter(|r| r[15] / r[14] <= rho0).last().unwrap();
+    let lref = last_loose[4];
+    let mut loose = 0;
+    for smp in &s {
+        if smp.rho_b <= rho0 {
+            loose += 1;
+            assert!(smp.e.abs().max() < 1e-15);
+        } else if smp.step > last_loose[0] as u64 {
+            let row = rows(&format!("runs/{}/cell.txt", smp.run))
+                .into_iter()
+                .find(|r| r[0] as u64 == smp.step)
+                .unwrap();
+            let want = 0.5 * (1.0 - (lref / row[4]).powi(2));
+            assert!(
+                (smp.e[(2, 2)] - want).abs() < 1e-13,
+                "{} {}",
+                smp.run,
+                smp.step
+            );
+        }
+    }
+    assert!(loose > 3 && s.iter().any(|x| x.run == "lig_iso_cont"));
+}

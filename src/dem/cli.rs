@@ -22,6 +22,10 @@ pub struct IngestArgs {
     /// the first state of each run (of the first run of a restart chain).
     #[arg(long = "reference", value_name = "[RUN=]STEP")]
     pub reference: Vec<String>,
+    /// Reset-rule reference instead: measure each state's strain from the last state (along
+    /// its restart chain) with bulk density at or below RHO0 kg/m^3 (PHYSICS.md section 4).
+    #[arg(long, value_name = "RHO0", conflicts_with = "reference")]
+    pub reference_density: Option<f64>,
     /// Column meaning: FILE:COLUMN=MEANING, COLUMN a header name or 1-based index
     /// (repeatable), e.g. --map cell.txt:c_p[1]=pxx.
     #[arg(long = "map", value_name = "FILE:COL=MEANING")]
@@ -145,7 +149,16 @@ pub fn run_ingest(args: &IngestArgs) -> Result<String> {
         reference,
         map: UserMap::parse(&args.map)?,
         progress: !args.quiet,
+        reference_density: args.reference_density,
     };
+    if let Some(r) = args.reference_density {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(DemError::Argument {
+                arg: format!("--reference-density {r}"),
+                msg: "must be a positive density in kg/m^3".into(),
+            });
+        }
+    }
     let sources = discover(&args.paths)?;
     let (samples, reports) = ingest(sources, &opts)?;
     let fmt = crate::output::format_of(&args.output).map_err(|e| DemError::Output {

@@ -67,6 +67,10 @@ pub struct IngestOptions {
     pub map: UserMap,
     /// Draw a progress bar on stderr for large inputs.
     pub progress: bool,
+    /// Reset-rule reference (PHYSICS.md section 4): when set, each state's strain is measured
+    /// from the last state at or before it (along its restart chain) whose bulk density is at
+    /// or below this value, kg/m^3; states before any such state use the default reference.
+    pub reference_density: Option<f64>,
 }
 
 /// The files of one run, classified from their content.
@@ -858,6 +862,7 @@ fn read_run(
     let mut ccols: Option<ContactCols> = None;
     let mut diameters: Vec<f64> = Vec::new();
     let mut dup_frames = 0usize;
+    let mut atom_notes: Vec<String> = Vec::new();
     let mut last_atom_step: Option<u64> = None;
     let mut base_bytes = 0u64;
     let need_ids = |cc: &Option<ContactCols>| {
@@ -875,6 +880,14 @@ fn read_run(
         if acols.is_none() {
             let cols = dump_columns(path, &af.columns, false, deck.as_ref(), &opts.map);
             let ac = atom_cols(path, af, &cols)?;
+            let unid = cols.unidentified();
+            if !unid.is_empty() {
+                atom_notes.push(format!(
+                    "{}: columns not identified, not used: {}",
+                    path.display(),
+                    unid.join(", ")
+                ));
+            }
             if let Some((k, s)) = ac.radius {
                 let mut ds: Vec<f64> = (0..af.n_rows()).map(|i| 2.0 * s * af.row(i)[k]).collect();
                 ds.sort_by(|a, b| a.total_cmp(b));
@@ -986,6 +999,7 @@ fn read_run(
             base_bytes + atoms.as_ref().map(|a| a.disk_bytes()).unwrap_or(0),
         );
     }
+    notes.append(&mut atom_notes);
     if dup_frames > 0 {
         notes.push(format!(
             "{}: {dup_frames} frame(s) repeat the previous timestep (run boundary); the first \
@@ -1240,10 +1254,11 @@ pub fn ingest(
                 .as_ref()
                 .map(|d| d.write_restarts.iter().any(|w| restart_matches(w, &rr)))
                 .unwrap_or(false);
-            if writes && *runs[j].steps.last().unwrap() <= first {
-                // The latest writer before this run starts.
+            // A writer may write several restarts during its run (one per stage), so it
+            // only has to have started before this run's first step.
+            if writes && runs[j].steps[0] <= first {
                 if best
-                    .map(|b| runs[b].steps.last() < runs[j].steps.last())
+                    .map(|b| runs[b].steps[0] < runs[j].steps[0])
                     .unwrap_or(true)
                 {
                     best = Some(j);
@@ -1386,14 +1401,46 @@ pub fn ingest(
         chain_ref.insert(root, found);
     }
     let mut samples = Vec::new();
-    let mut last_time: HashMap<usize, (u64, f64)> = HashMap::new();
+    let mut done_refs: HashMap<usize, (Vec<u64>, Vec<(Matrix3<f64>, String, u64)>)> =
+        HashMap::new();
+    // Steps and (shifted) times of the runs already processed, for restart continuations.
+    let mut done_times: HashMap<usize, (Vec<u64>, Vec<f64>)> = HashMap::new();
     for &i in &order {
         let root = root_of(i);
-        let (h_ref, ref_run, ref_step) = chain_ref[&root].clone();
+        let (h_ref0, ref_run0, ref_step0) = chain_ref[&root].clone();
+        // Per-state references: fixed, or the reset rule along the chain.
+        let inherited = parent[i].and_then(|p| {
+            let (st, refs) = done_refs.get(&p)?;
+            let first = runs[i].steps[0];
+            st.iter()
+                .rposition(|&x| x <= first)
+                .map(|k| refs[k].clone())
+        });
+        let refs: Vec<(Matrix3<f64>, String, u64)> = match opts.reference_density {
+            None => vec![(h_ref0, ref_run0.clone(), ref_step0); runs[i].steps.len()],
+            Some(rho0) => {
+                let mut cur = inherited;
+                let rd = &runs[i];
+                (0..rd.steps.len())
+                    .map(|k| {
+                        if rd.mass / rd.cells[k].volume() <= rho0 {
+                            cur = Some((rd.cells[k].h(), rd.report.name.clone(), rd.steps[k]));
+                        }
+                        cur.clone().unwrap_or((h_ref0, ref_run0.clone(), ref_step0))
+                    })
+                    .collect()
+            }
+        };
+        done_refs.insert(i, (runs[i].steps.clone(), refs.clone()));
         // Continuous time across a restart (LIGGGHTS restarts time at 0).
         let mut t_offset = 0.0;
         if let Some(p) = parent[i] {
-            if let Some(&(ps, pt)) = last_time.get(&p) {
+            // The parent's last state at or before the restart (this run's first step).
+            let at = done_times.get(&p).and_then(|(st, tt)| {
+                let first = runs[i].steps[0];
+                st.iter().rposition(|&x| x <= first).map(|k| (st[k], tt[k]))
+            });
+            if let Some((ps, pt)) = at {
                 let t0 = runs[i].times[0];
                 if t0 < pt {
                     let dt = runs[i]
@@ -1414,7 +1461,7 @@ pub fn ingest(
         let rho_p = rd.rho_p.unwrap_or(f64::NAN);
         let hs: Vec<Matrix3<f64>> = rd.cells.iter().map(|c| c.h()).collect();
         let times: Vec<f64> = rd.times.iter().map(|t| t + t_offset).collect();
-        last_time.insert(i, (*rd.steps.last().unwrap(), *times.last().unwrap()));
+        done_times.insert(i, (rd.steps.clone(), times.clone()));
         if hs.len() < 2 {
             rd.report
                 .notes
@@ -1433,7 +1480,7 @@ pub fn ingest(
                 run: rd.report.name.clone(),
                 msg: format!("step {step}: {what}"),
             };
-            let f = deformation_gradient(h, &h_ref).ok_or_else(|| bad("singular reference"))?;
+            let f = deformation_gradient(h, &refs[k].0).ok_or_else(|| bad("singular reference"))?;
             let e = almansi(&f).ok_or_else(|| bad("singular cell"))?;
             let l = match cell_rate(&times, &hs, k) {
                 Some(hd) => velocity_gradient(&hd, h).ok_or_else(|| bad("singular cell"))?,
@@ -1543,7 +1590,18 @@ pub fn ingest(
         rep.pressure = Range::of(run_samples.iter().map(|s| pressure(&s.s)));
         rep.lw_vs_engine = (lw_agree.n > 0).then_some(lw_agree);
         rep.stress_atom_vs_engine = (sa_agree.n > 0).then_some(sa_agree);
-        rep.reference = Some((ref_run.clone(), ref_step));
+        rep.reference = Some((refs[refs.len() - 1].1.clone(), refs[refs.len() - 1].2));
+        if let Some(rho0) = opts.reference_density {
+            let distinct: std::collections::BTreeSet<(String, u64)> =
+                refs.iter().map(|r| (r.1.clone(), r.2)).collect();
+            rep.notes.push(format!(
+                "strain measured from the last state with rho_b <= {rho0} kg/m^3 (reset rule): \
+                 {} reference state(s) used, the last {}:{}",
+                distinct.len(),
+                refs[refs.len() - 1].1,
+                refs[refs.len() - 1].2
+            ));
+        }
         samples.extend(run_samples);
     }
     let reports = runs.into_iter().map(|r| r.report).collect();
