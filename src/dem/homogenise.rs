@@ -1159,6 +1159,9 @@ fn build_run(
     })
 }
 
+/// A reference state: its cell matrix, run and step.
+type RefState = (Matrix3<f64>, String, u64);
+
 /// Does `pattern` (LAMMPS restart name, `*` = timestep) match `name`?
 fn restart_matches(pattern: &str, name: &str) -> bool {
     let p = base(pattern);
@@ -1256,13 +1259,13 @@ pub fn ingest(
                 .unwrap_or(false);
             // A writer may write several restarts during its run (one per stage), so it
             // only has to have started before this run's first step.
-            if writes && runs[j].steps[0] <= first {
-                if best
+            if writes
+                && runs[j].steps[0] <= first
+                && best
                     .map(|b| runs[b].steps[0] < runs[j].steps[0])
                     .unwrap_or(true)
-                {
-                    best = Some(j);
-                }
+            {
+                best = Some(j);
             }
         }
         match best {
@@ -1401,8 +1404,7 @@ pub fn ingest(
         chain_ref.insert(root, found);
     }
     let mut samples = Vec::new();
-    let mut done_refs: HashMap<usize, (Vec<u64>, Vec<(Matrix3<f64>, String, u64)>)> =
-        HashMap::new();
+    let mut done_refs: HashMap<usize, (Vec<u64>, Vec<RefState>)> = HashMap::new();
     // Steps and (shifted) times of the runs already processed, for restart continuations.
     let mut done_times: HashMap<usize, (Vec<u64>, Vec<f64>)> = HashMap::new();
     for &i in &order {
@@ -1416,7 +1418,7 @@ pub fn ingest(
                 .rposition(|&x| x <= first)
                 .map(|k| refs[k].clone())
         });
-        let refs: Vec<(Matrix3<f64>, String, u64)> = match opts.reference_density {
+        let refs: Vec<RefState> = match opts.reference_density {
             None => vec![(h_ref0, ref_run0.clone(), ref_step0); runs[i].steps.len()],
             Some(rho0) => {
                 let mut cur = inherited;
