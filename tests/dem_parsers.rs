@@ -311,7 +311,7 @@ fn reset_rule_reference_follows_density_along_the_chain() {
     };
     let (s, _) = ingest(runs, &opts).unwrap();
     let iso = rows("runs/lig_iso/cell.txt");
-    let last_loose = iso.iter().filter(|r| r[15] / r[14] <= rho0).last().unwrap();
+    let last_loose = iso.iter().rfind(|r| r[15] / r[14] <= rho0).unwrap();
     let lref = last_loose[4];
     let mut loose = 0;
     for smp in &s {
