@@ -53,7 +53,9 @@ fn range(r: &Option<Range>, unit: &str) -> String {
 pub fn summary(samples: &[Sample], reports: &[RunReport]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "{} samples from {} run(s)", samples.len(), reports.len());
-    let mut worst: Option<(f64, f64, String, u64)> = None;
+    // (value, run, step) of the largest absolute and relative Love-Weber/engine differences.
+    let mut worst_abs: Option<(f64, String, u64)> = None;
+    let mut worst_rel: Option<(f64, String, u64)> = None;
     for r in reports {
         let _ = writeln!(
             s,
@@ -79,8 +81,11 @@ pub fn summary(samples: &[Sample], reports: &[RunReport]) -> String {
                  {:.3e} (step {})",
                 a.n, a.max_abs, a.max_rel, a.worst_step
             );
-            if worst.as_ref().map(|w| a.max_rel > w.1).unwrap_or(true) {
-                worst = Some((a.max_abs, a.max_rel, r.name.clone(), a.worst_step));
+            if worst_abs.as_ref().map(|w| a.max_abs > w.0).unwrap_or(true) {
+                worst_abs = Some((a.max_abs, r.name.clone(), a.worst_abs_step));
+            }
+            if worst_rel.as_ref().map(|w| a.max_rel > w.0).unwrap_or(true) {
+                worst_rel = Some((a.max_rel, r.name.clone(), a.worst_step));
             }
         }
         if let Some(a) = &r.stress_atom_vs_engine {
@@ -94,15 +99,16 @@ pub fn summary(samples: &[Sample], reports: &[RunReport]) -> String {
             let _ = writeln!(s, "  note: {n}");
         }
     }
-    match worst {
-        Some((abs, rel, run, step)) => {
+    match (worst_abs, worst_rel) {
+        (Some((abs, ra, sa)), Some((rel, rr, sr))) => {
             let _ = writeln!(
                 s,
-                "largest Love-Weber vs engine stress difference: {abs:.3e} Pa ({rel:.3e} \
-                 relative) in run {run} at step {step}"
+                "largest Love-Weber vs engine stress difference: {abs:.3e} Pa (run {ra}, step \
+                 {sa}); largest relative to the state's largest component: {rel:.3e} (run {rr}, \
+                 step {sr})"
             );
         }
-        None => {
+        _ => {
             let _ = writeln!(
                 s,
                 "no state has both a contact dump and engine stress: Love-Weber not compared"

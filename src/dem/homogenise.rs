@@ -283,6 +283,8 @@ pub struct Agreement {
     pub max_rel: f64,
     /// Step where the largest relative difference occurs.
     pub worst_step: u64,
+    /// Step where the largest absolute difference occurs.
+    pub worst_abs_step: u64,
 }
 
 impl Agreement {
@@ -291,7 +293,10 @@ impl Agreement {
         let scale = engine.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let rel = if scale > 0.0 { d / scale } else { 0.0 };
         self.n += 1;
-        self.max_abs = self.max_abs.max(d);
+        if d >= self.max_abs {
+            self.max_abs = d;
+            self.worst_abs_step = step;
+        }
         if rel >= self.max_rel {
             self.max_rel = rel;
             self.worst_step = step;
