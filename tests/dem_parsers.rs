@@ -223,6 +223,9 @@ fn lammps_run_ingests_with_engine_and_love_weber_stress() {
     let last = s.last().unwrap();
     assert!((last.d[(0, 1)] - 25.0).abs() < 1e-6 * 25.0, "{}", last.d);
     assert!(last.e[(0, 1)] > 0.0);
+    // Positive shear rate: the Cauchy shear stress sigma_xy resists it (> 0), so the
+    // compression-positive S = -sigma has S_xy < 0.
+    assert!(last.s[(0, 1)] < 0.0 && last.s.trace() > 0.0);
     // The engine stress of every state equals the fix print's pressure tensor (the first row
     // of a step fix print repeats at the next run's setup).
     let cell = rows("runs/lmp_shear/cell.txt");

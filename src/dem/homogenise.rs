@@ -754,12 +754,14 @@ fn process_contacts(
         } else {
             let (a, b) = cc.ids.unwrap();
             let Some(ap) = atoms.filter(|a| a.step == f.step) else {
-                notes.push(format!(
-                    "{}: step {}: contacts name atoms by ID but no atom dump frame has this \
-                     step: frame not used",
-                    path.display(),
-                    f.step
-                ));
+                let msg = format!(
+                    "{}: contacts name atoms by ID; frames at steps without an atom dump frame \
+                     are not used, e.g. step",
+                    path.display()
+                );
+                if !notes.iter().any(|n| n.starts_with(&msg)) {
+                    notes.push(format!("{msg} {}", f.step));
+                }
                 return Ok(());
             };
             let get = |k: usize| -> Result<Vector3<f64>> {
@@ -1207,6 +1209,22 @@ pub fn ingest(
         );
         pb
     });
+    // A mapping for a file that is not among the inputs would silently do nothing.
+    for f in opts.map.files() {
+        let found = sources.iter().any(|s| {
+            s.series
+                .iter()
+                .chain(&s.atoms)
+                .chain(&s.contacts)
+                .any(|p| p.file_name().and_then(|n| n.to_str()) == Some(f))
+        });
+        if !found {
+            return Err(DemError::Argument {
+                arg: format!("--map {f}:..."),
+                msg: "no time series or dump of that name among the inputs".into(),
+            });
+        }
+    }
     for r in &opts.reference {
         if let Some(name) = &r.run {
             if !sources.iter().any(|s| &s.name == name) {

@@ -191,6 +191,11 @@ impl UserMap {
         e.get(name).or_else(|| e.get(&(k + 1).to_string())).copied()
     }
 
+    /// File names the mappings refer to.
+    pub fn files(&self) -> impl Iterator<Item = &str> {
+        self.entries.keys().map(|s| s.as_str())
+    }
+
     /// True when no mapping was given.
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
