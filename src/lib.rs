@@ -5,6 +5,7 @@
 //! See `ARCHITECTURE.md` for the module map.
 #![warn(missing_docs)]
 
+pub mod dem;
 pub mod law;
 pub mod measure;
 pub mod output;

@@ -1,25 +1,39 @@
-//! Output files: HDF5 (+ XDMF for ParaView) time series of particle fields, and JSON summaries.
+//! Output files: samples (CSV or HDF5 with provenance), HDF5 + XDMF particle time series for
+//! ParaView, and JSON summaries.
 
 pub mod particles;
+mod samples;
 
-/// Errors writing output files.
+pub use samples::*;
+
+use std::path::PathBuf;
+
+/// Errors writing outputs.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
-    /// HDF5 library error.
-    #[error("{path}: HDF5: {msg}")]
-    Hdf5 {
-        /// File.
-        path: String,
-        /// Library message.
-        msg: String,
-    },
-    /// Plain file error.
+    /// File system failure.
     #[error("{path}: {source}")]
     Io {
         /// File.
-        path: String,
+        path: PathBuf,
         /// Cause.
         source: std::io::Error,
+    },
+    /// CSV layer failure.
+    #[error("{path}: {msg}")]
+    Csv {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        msg: String,
+    },
+    /// HDF5 library failure.
+    #[error("{path}: HDF5: {msg}")]
+    Hdf5 {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        msg: String,
     },
     /// Inconsistent frame (field lengths differ).
     #[error("frame at t = {time}: field '{field}' has {got} entries, expected {want}")]
@@ -32,5 +46,11 @@ pub enum OutputError {
         got: usize,
         /// Entries expected (particle count).
         want: usize,
+    },
+    /// The extension names no known format.
+    #[error("{path}: unknown output format (use .csv, .h5 or .hdf5)")]
+    Format {
+        /// File.
+        path: PathBuf,
     },
 }

@@ -45,7 +45,7 @@ pub struct SeriesWriter {
 
 fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
     move |e| OutputError::Hdf5 {
-        path: path.display().to_string(),
+        path: path.to_path_buf(),
         msg: e.to_string(),
     }
 }
@@ -58,7 +58,7 @@ impl SeriesWriter {
         let e = h5err(&h5_path);
         let file = hdf5::File::create(&h5_path).map_err(&e)?;
         let s = VarLenUnicode::from_str(provenance).map_err(|err| OutputError::Hdf5 {
-            path: h5_path.display().to_string(),
+            path: h5_path.clone(),
             msg: format!("provenance string: {err}"),
         })?;
         file.new_attr::<VarLenUnicode>()
@@ -211,7 +211,7 @@ impl SeriesWriter {
         }
         x.push_str("</Grid>\n</Domain>\n</Xdmf>\n");
         std::fs::write(&self.xdmf_path, x).map_err(|source| OutputError::Io {
-            path: self.xdmf_path.display().to_string(),
+            path: self.xdmf_path.clone(),
             source,
         })
     }
