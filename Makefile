@@ -29,3 +29,7 @@ bench: build
 
 demo: build
 	@echo "demo: see README"
+
+# Regenerate the DEM calibration set (LIGGGHTS + LAMMPS, serial, ~25 min CPU); see dem-data/README.md.
+dem-data: deps
+	dem-data/run_all.sh
