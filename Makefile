@@ -5,7 +5,7 @@ BIN := target/release/grainsph
 APT_PKGS := libhdf5-dev pkg-config liggghts lammps
 OUT ?= out
 
-.PHONY: deps build test demo bench dem-data fmt clippy
+.PHONY: deps build test demo bench dem-data samples fmt clippy
 
 # Install the system packages the build and the tests need, only when missing.
 deps:
@@ -33,3 +33,8 @@ demo: build
 # Regenerate the DEM calibration set (LIGGGHTS + LAMMPS, serial, ~25 min CPU); see dem-data/README.md.
 dem-data: deps
 	dem-data/run_all.sh
+
+# Ingest every shipped DEM run into the calibration samples (seconds).
+samples: build
+	$(BIN) ingest dem-data/runs/* -o dem-data/samples.csv > dem-data/samples.summary.txt
+	@head -1 dem-data/samples.summary.txt
