@@ -6,6 +6,16 @@
 
 use nalgebra::Matrix3;
 
+pub mod family;
+pub mod file;
+pub mod state;
+pub mod yuu_umekage;
+
+pub use family::{Coef, Family};
+pub use file::{LawFile, LawFileError};
+pub use state::{StateEquation, StateForm};
+pub use yuu_umekage::{LawOptions, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage};
+
 /// How often an evaluation left the law's validity ranges and was clamped. Counted per
 /// evaluation so the solver can report the fraction of clamped evaluations.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

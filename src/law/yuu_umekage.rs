@@ -1,0 +1,375 @@
+//! The Yuu & Umekage constitutive law (PHYSICS.md section 4, paper Eqs. 15-24).
+//!
+//! Static stress, x = |E|, A_k = A_k(x), s = strain sign (see [`StrainSign`]), E' = s E:
+//!
+//! ```text
+//! S_xx = f(rho) alpha [A1 E'_xx + A2 (E'_yy + E'_zz) + A3 (E'_xy + E'_xz)]      (15-17, cyclic)
+//! tau  = |S_xx + S_yy + S_zz| / 2                                                (22)
+//! S_xy = f(rho) tau   [A4 E'_xy + A5 E'_xz + A6 E'_zy]                            (18)
+//! S_yz = f(rho) tau   [A4 E'_yz + A5 E'_yx + A6 E'_xz]                            (19)
+//! S_zx = f(rho) tau   [A4 E'_zx + A5 E'_zy + A6 E'_yx]                            (20)
+//! ```
+//! Rate stress (Eqs. 23-24), gd = strain-rate tensor (see [`ShearRate`]):
+//! `S_pd,ii = -B1 sqrt(D_p/g) gd_ii tau`, `S_pd,ij = -B2 sqrt(D_p/g) gd_ij tau` (i != j).
+//!
+//! **Reading of f and alpha (the gauge).** f(rho) is the state equation's shape, and the product
+//! f alpha is the state-equation pressure: with the default [`Units::AlphaCarriesPa`],
+//! f = P(rho)/gamma is dimensionless and alpha = gamma (Pa), all A_k dimensionless; with
+//! [`Units::FCarriesPa`], f = P(rho) in Pa, alpha = 1 and A4..A6 carry 1/Pa. Either way the
+//! normal rows are P(rho) times a dimensionless bracket: the state equation sets the stress
+//! level from the density, the bracket sets its direction and its dependence on strain. Only
+//! products gamma * A1..A3 (normal rows) are identified by stress data; the gauge is fixed by
+//! tying alpha to gamma as above and by fitting gamma to the isotropic-compression mean stress
+//! (P is then the mean stress of isotropic compression, so the sound speed sqrt(dP/drho) is a
+//! physical wave speed). The shear rows are invariant under that gauge.
+//!
+//! **Zero stress at E = 0.** As written, the law carries no stress at E = 0 at any density. With
+//! the reset rule (E = 0 whenever rho <= rho_0) a packing above rho_0 always carries the strain
+//! it accumulated since it crossed rho_0, so this is consistent provided the strain fed to the
+//! fit is measured from that crossing (see `calibrate::reref`). P(rho) enters only through f.
+//!
+//! **Objectivity.** The lab-frame law is not isotropic: A3, A5, A6 couple shear and normal parts,
+//! and even with A3 = A5 = A6 = 0 it is invariant only under the cubic group (axis permutations
+//! and reflections), unless A1 = A2 and A4 = 0 (a pure pressure) with B1 = B2.
+
+use super::family::Coef;
+use super::state::StateEquation;
+use super::{ClampCounts, ConstitutiveLaw};
+use nalgebra::Matrix3;
+
+/// How the strain magnitude |E| is measured (the fit and the solver must agree).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrainNorm {
+    /// sqrt(E_ij E_ij) (default: smooth, cheap, rotation invariant).
+    #[default]
+    Frobenius,
+    /// Largest absolute principal strain (rotation invariant; not smooth where eigenvalues cross).
+    MaxPrincipal,
+}
+
+/// Which tensor gamma_dot in Eqs. 23-24 is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearRate {
+    /// gamma_dot = d = (l + l^T)/2 (default).
+    #[default]
+    RateOfDeformation,
+    /// Engineering shear rate: gamma_dot_ij = 2 d_ij for i != j, d_ii on the diagonal.
+    Engineering,
+}
+
+/// Where the Pa of the static stress lives (see the module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Units {
+    /// f = P/gamma dimensionless, alpha = gamma in Pa, A1..A6 dimensionless (default).
+    #[default]
+    AlphaCarriesPa,
+    /// f = P in Pa, alpha = 1 dimensionless, A4..A6 amplitudes in 1/Pa.
+    FCarriesPa,
+}
+
+/// Sign with which the Almansi strain enters the static stress (the stress is always
+/// compression positive).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrainSign {
+    /// E' = -E: compressive strain positive, as the stress (soil-mechanics convention), so a
+    /// stiff material has positive A1 + 2 A2 and positive A4 (default).
+    #[default]
+    CompressionPositive,
+    /// E' = E: Eqs. 15-20 literally with the tension-positive Almansi tensor; a stiff material
+    /// then has negative A's.
+    TensionPositive,
+}
+
+/// Every open choice of the law, written into the law file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LawOptions {
+    /// |E| norm.
+    pub strain_norm: StrainNorm,
+    /// Shear-rate convention of Eqs. 23-24.
+    pub shear_rate: ShearRate,
+    /// Units convention of f, alpha and A4..A6.
+    pub units: Units,
+    /// Sign of the strain in Eqs. 15-20.
+    pub strain_sign: StrainSign,
+}
+
+/// Ranges the law was fitted on; evaluation outside them clamps and counts.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Validity {
+    /// [min, max] of |E|.
+    pub strain: [f64; 2],
+    /// [min, max] of rho_b, kg/m^3.
+    pub rho_b: [f64; 2],
+    /// [min, max] of |D| (Frobenius), 1/s.
+    pub rate: [f64; 2],
+}
+
+impl Validity {
+    /// No limits (used while fitting).
+    pub const UNBOUNDED: Validity = Validity {
+        strain: [0.0, f64::INFINITY],
+        rho_b: [0.0, f64::INFINITY],
+        rate: [0.0, f64::INFINITY],
+    };
+}
+
+/// The Yuu & Umekage law with its coefficients. Small and `Copy`: evaluation never allocates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct YuuUmekage {
+    /// Open choices.
+    pub options: LawOptions,
+    /// State equation P(rho).
+    pub state: StateEquation,
+    /// Scaling factor alpha (Pa under `alpha_carries_pa`, 1 under `f_carries_pa`).
+    pub alpha: f64,
+    /// A1..A6.
+    pub a: [Coef; 6],
+    /// Rate coefficient of the normal components (Eq. 23), dimensionless.
+    pub b1: f64,
+    /// Rate coefficient of the shear components (Eq. 24), dimensionless.
+    pub b2: f64,
+    /// Grain diameter D_p, m.
+    pub grain_diameter: f64,
+    /// Gravity g in (D_p/g)^0.5, m/s^2.
+    pub gravity: f64,
+    /// Validity ranges.
+    pub validity: Validity,
+}
+
+/// Static stress, rate stress and the scale tau of one evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StressParts {
+    /// Static (strain) stress, Pa.
+    pub static_stress: Matrix3<f64>,
+    /// Rate stress, Pa.
+    pub rate_stress: Matrix3<f64>,
+    /// tau of Eq. 22, Pa.
+    pub tau: f64,
+}
+
+impl YuuUmekage {
+    /// The factor f(rho) of Eqs. 15-20 in the chosen units convention.
+    #[inline]
+    pub fn f(&self, rho: f64) -> f64 {
+        match self.options.units {
+            Units::AlphaCarriesPa => self.state.shape_value(rho),
+            Units::FCarriesPa => self.state.pressure(rho),
+        }
+    }
+
+    /// |E| in the chosen norm.
+    #[inline]
+    pub fn strain_norm(&self, e: &Matrix3<f64>) -> f64 {
+        match self.options.strain_norm {
+            StrainNorm::Frobenius => e.norm(),
+            StrainNorm::MaxPrincipal => {
+                let ev = e.symmetric_eigenvalues();
+                ev.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+            }
+        }
+    }
+
+    /// Static and rate parts, clamped to the validity ranges (counted in `clamps`).
+    pub fn stress_parts(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> StressParts {
+        clamps.evaluations += 1;
+        let v = &self.validity;
+        // Density: above the fitted range (or the cap below rho_max) clamp down; below the
+        // range but above rho_0 only count (the state equation is anchored at rho_0, so raising
+        // the density would invent stress in loose material).
+        let cap = v.rho_b[1].min(self.state.rho_cap());
+        let mut rho = rho_b;
+        if rho > cap {
+            rho = cap;
+            clamps.density += 1;
+        } else if rho < v.rho_b[0] && rho > self.state.rho_0 {
+            clamps.density += 1;
+        }
+        // Strain: above the range scale E back onto it (keeps its direction, bounds the stress);
+        // below it evaluate the A's at the range's lower end.
+        let mut x = self.strain_norm(e);
+        let mut es = *e;
+        if x > v.strain[1] {
+            es *= v.strain[1] / x;
+            x = v.strain[1];
+            clamps.strain += 1;
+        } else if x < v.strain[0] {
+            x = v.strain[0];
+            clamps.strain += 1;
+        }
+        if let StrainSign::CompressionPositive = self.options.strain_sign {
+            es = -es;
+        }
+        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let f = self.f(rho);
+        let fa = f * self.alpha;
+        let ee = |i: usize, j: usize| es[(i, j)];
+        let sxx = fa * (a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * (ee(0, 1) + ee(0, 2)));
+        let syy = fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * (ee(1, 0) + ee(1, 2)));
+        let szz = fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * (ee(2, 0) + ee(2, 1)));
+        let tau = (sxx + syy + szz).abs() / 2.0;
+        let ft = f * tau;
+        let sxy = ft * (a[3] * ee(0, 1) + a[4] * ee(0, 2) + a[5] * ee(2, 1));
+        let syz = ft * (a[3] * ee(1, 2) + a[4] * ee(1, 0) + a[5] * ee(0, 2));
+        let szx = ft * (a[3] * ee(2, 0) + a[4] * ee(2, 1) + a[5] * ee(1, 0));
+        let static_stress = Matrix3::new(sxx, sxy, szx, sxy, syy, syz, szx, syz, szz);
+
+        let mut rate_stress = Matrix3::zeros();
+        if self.has_rate_term() && tau > 0.0 {
+            let mut ds = *d;
+            let dn = d.norm();
+            if dn > v.rate[1] {
+                ds *= v.rate[1] / dn;
+                clamps.rate += 1;
+            } else if dn < v.rate[0] {
+                clamps.rate += 1;
+            }
+            let c = (self.grain_diameter / self.gravity).sqrt() * tau;
+            let off = match self.options.shear_rate {
+                ShearRate::RateOfDeformation => 1.0,
+                ShearRate::Engineering => 2.0,
+            };
+            for i in 0..3 {
+                for j in 0..3 {
+                    rate_stress[(i, j)] = if i == j {
+                        -self.b1 * c * ds[(i, j)]
+                    } else {
+                        -self.b2 * c * off * ds[(i, j)]
+                    };
+                }
+            }
+        }
+        StressParts {
+            static_stress,
+            rate_stress,
+            tau,
+        }
+    }
+
+    /// Copy with the validity ranges removed (for fitting and for reference evaluations).
+    pub fn unbounded(&self) -> YuuUmekage {
+        YuuUmekage {
+            validity: Validity::UNBOUNDED,
+            ..*self
+        }
+    }
+
+    /// `Some(reason)` if the coefficients are physically impossible: bad state equation,
+    /// alpha <= 0, negative rate coefficients (they would pump energy in), impossible family
+    /// parameters, or a negative bulk stiffness A1 + 2 A2 (in the compression-positive strain
+    /// sign) anywhere on the fitted |E| range.
+    pub fn check(&self) -> Option<String> {
+        if let Some(m) = self.state.check() {
+            return Some(m);
+        }
+        let scalars = [
+            ("alpha", self.alpha),
+            ("B1", self.b1),
+            ("B2", self.b2),
+            ("grain_diameter", self.grain_diameter),
+            ("gravity", self.gravity),
+        ];
+        for (n, v) in scalars {
+            if !v.is_finite() {
+                return Some(format!("{n} is not finite"));
+            }
+        }
+        if self.alpha <= 0.0 {
+            return Some(format!("alpha = {} must be > 0", self.alpha));
+        }
+        if let Units::FCarriesPa = self.options.units {
+            if self.alpha != 1.0 {
+                return Some(format!(
+                    "alpha = {} but units = f_carries_pa fixes alpha = 1 (the gauge)",
+                    self.alpha
+                ));
+            }
+        }
+        if self.b1 < 0.0 || self.b2 < 0.0 {
+            return Some(format!(
+                "B1 = {}, B2 = {}: negative rate coefficients are not dissipative",
+                self.b1, self.b2
+            ));
+        }
+        if self.grain_diameter <= 0.0 || self.gravity <= 0.0 {
+            return Some("grain_diameter and gravity must be > 0".into());
+        }
+        for (k, c) in self.a.iter().enumerate() {
+            for i in 0..c.family.n_params() {
+                if !c.p[i].is_finite() {
+                    return Some(format!("A{} parameter {} is not finite", k + 1, c.family.param_name(i)));
+                }
+                if let Some(m) = c.family.check_param(i, c.p[i]) {
+                    return Some(format!("A{}: {m}", k + 1));
+                }
+            }
+            if let super::family::Family::Polynomial { degree } = c.family {
+                if degree as usize >= super::family::MAX_COEF_PARAMS {
+                    return Some(format!("A{}: polynomial degree {degree} > 7", k + 1));
+                }
+            }
+        }
+        let v = &self.validity;
+        for (n, r) in [("strain", v.strain), ("rho_b", v.rho_b), ("rate", v.rate)] {
+            if !(r[0].is_finite() && r[1].is_finite()) || r[0] < 0.0 || r[0] > r[1] {
+                return Some(format!("validity.{n} = [{}, {}] must be finite, >= 0 and ordered", r[0], r[1]));
+            }
+        }
+        let sign = match self.options.strain_sign {
+            StrainSign::CompressionPositive => 1.0,
+            StrainSign::TensionPositive => -1.0,
+        };
+        for i in 0..=16 {
+            let x = v.strain[0] + (v.strain[1] - v.strain[0]) * i as f64 / 16.0;
+            let k = sign * (self.a[0].eval(x) + 2.0 * self.a[1].eval(x));
+            if k < 0.0 {
+                return Some(format!(
+                    "negative bulk stiffness: A1 + 2 A2 = {} at |E| = {x} (strain_sign {:?})",
+                    sign * k,
+                    self.options.strain_sign
+                ));
+            }
+        }
+        None
+    }
+}
+
+impl ConstitutiveLaw for YuuUmekage {
+    #[inline]
+    fn stress(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> Matrix3<f64> {
+        let p = self.stress_parts(e, d, rho_b, clamps);
+        p.static_stress + p.rate_stress
+    }
+    fn pressure(&self, rho_b: f64) -> f64 {
+        self.state.pressure(rho_b)
+    }
+    fn sound_speed(&self, rho_b: f64) -> f64 {
+        self.state.sound_speed(rho_b)
+    }
+    fn rho_0(&self) -> f64 {
+        self.state.rho_0
+    }
+    fn rho_max(&self) -> f64 {
+        self.state.rho_max
+    }
+    fn has_rate_term(&self) -> bool {
+        self.b1 != 0.0 || self.b2 != 0.0
+    }
+}
