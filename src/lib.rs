@@ -5,6 +5,7 @@
 //! See `ARCHITECTURE.md` for the module map.
 #![warn(missing_docs)]
 
+pub mod calibrate;
 pub mod law;
 pub mod plot;
 pub mod samples;

@@ -8,6 +8,7 @@ use nalgebra::Matrix3;
 
 pub mod family;
 pub mod file;
+pub mod handwritten;
 pub mod state;
 pub mod yuu_umekage;
 

@@ -1,0 +1,518 @@
+//! Calibration config (TOML). See `docs/law.md` and `calibration/README.md` for the format.
+
+use crate::law::{Family, LawOptions, StateForm};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One fitted parameter: initial value, optional bounds, or fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamSpec {
+    /// Initial value (the value itself when fixed).
+    pub init: f64,
+    /// Lower bound (none if absent).
+    #[serde(default)]
+    pub min: Option<f64>,
+    /// Upper bound (none if absent).
+    #[serde(default)]
+    pub max: Option<f64>,
+    /// Hold at `init`.
+    #[serde(default)]
+    pub fixed: bool,
+}
+
+impl ParamSpec {
+    /// Free parameter with no bounds.
+    pub fn free(init: f64) -> ParamSpec {
+        ParamSpec {
+            init,
+            min: None,
+            max: None,
+            fixed: false,
+        }
+    }
+    /// Free parameter with bounds.
+    pub fn bounded(init: f64, min: f64, max: f64) -> ParamSpec {
+        ParamSpec {
+            init,
+            min: Some(min),
+            max: Some(max),
+            fixed: false,
+        }
+    }
+    /// Fixed parameter.
+    pub fn fixed(v: f64) -> ParamSpec {
+        ParamSpec {
+            init: v,
+            min: None,
+            max: None,
+            fixed: true,
+        }
+    }
+}
+
+/// What to do with a run whose (chained) history never reaches rho_0 (it starts dense).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissingHistory {
+    /// Assume the packing reached its reference state by isotropic compression from rho_0
+    /// (default: exact for any later deformation, since an isotropic F commutes).
+    #[default]
+    Isotropic,
+    /// Keep the run's own reference (a warning is recorded: the law cannot carry pre-stress).
+    Keep,
+    /// Leave such runs out of the fit.
+    Drop,
+}
+
+/// Runs that continue each other (`read_restart`), in order.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainConfig {
+    /// Run names, earliest first.
+    pub runs: Vec<String>,
+    /// Whether the later runs' E in the samples is already measured from the first run's
+    /// reference (the ingest composes chained runs: true, the default) or from their own start.
+    #[serde(default = "yes")]
+    pub composed: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+fn g0() -> f64 {
+    9.81
+}
+fn tol2() -> f64 {
+    0.02
+}
+
+/// `[data]`: samples and how to read them.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// Sample CSV files, relative to the config file's folder.
+    pub samples: Vec<PathBuf>,
+    /// Grain (solid) density, kg/m^3; every sample must have rho_b / phi equal to it.
+    pub particle_density: f64,
+    /// Grain diameter D_p, m (Eqs. 23-24).
+    pub grain_diameter: f64,
+    /// Gravity in (D_p/g)^0.5, m/s^2.
+    #[serde(default = "g0")]
+    pub gravity: f64,
+    /// Held-out runs: names or patterns with `*`.
+    #[serde(default)]
+    pub held_out: Vec<String>,
+    /// Families (name prefixes such as "uniax") from each of which the middle run (by sorted
+    /// name) is held out, when the family has at least three runs.
+    #[serde(default)]
+    pub held_out_auto: Vec<String>,
+    /// Runs whose history never reaches rho_0.
+    #[serde(default)]
+    pub missing_history: MissingHistory,
+    /// Runs that continue each other.
+    #[serde(default)]
+    pub chain: Vec<ChainConfig>,
+    /// Largest allowed relative spread of rho_b det(F) within one history (the reference
+    /// density): a larger spread means E and rho_b disagree (units, or a wrong reference).
+    #[serde(default = "tol2")]
+    pub consistency_tol: f64,
+}
+
+/// `[state]`: the state equation to fit.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateConfig {
+    /// Form (default gutfraind_savage).
+    #[serde(default = "gs")]
+    pub form: StateForm,
+    /// gamma, Pa.
+    pub gamma: ParamSpec,
+    /// rho_0, kg/m^3.
+    pub rho_0: ParamSpec,
+    /// rho_max, kg/m^3.
+    pub rho_max: ParamSpec,
+    /// Shape (power: n; exponential: delta, kg/m^3).
+    #[serde(default)]
+    pub shape: Option<ParamSpec>,
+}
+
+fn gs() -> StateForm {
+    StateForm::GutfraindSavage
+}
+
+/// `[coefficients.Ak]`: one coefficient's family and parameters.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoefConfig {
+    /// zero, polynomial, power, saturating.
+    pub family: String,
+    /// Degree (polynomial only).
+    #[serde(default)]
+    pub degree: Option<u8>,
+    /// Parameters by name (c0.., a, e0, b, e_c); missing ones take the family defaults.
+    #[serde(default)]
+    pub params: BTreeMap<String, ParamSpec>,
+}
+
+/// `[rate]`: B1 and B2 (absent: no rate term).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateConfig {
+    /// B1 (Eq. 23).
+    #[serde(rename = "B1")]
+    pub b1: ParamSpec,
+    /// B2 (Eq. 24).
+    #[serde(rename = "B2")]
+    pub b2: ParamSpec,
+}
+
+fn st_state() -> Vec<String> {
+    vec!["iso*".into()]
+}
+fn st_normal() -> Vec<String> {
+    vec!["iso*".into(), "uniax*".into()]
+}
+fn st_shear() -> Vec<String> {
+    vec!["shear*".into(), "sshear*".into(), "tshear*".into()]
+}
+
+/// `[stages]`: which runs each stage of the staged fit uses (patterns).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StagesConfig {
+    /// State equation from the mean stress of these runs (default iso*).
+    #[serde(default = "st_state")]
+    pub state: Vec<String>,
+    /// A1, A2 from the normal stresses of these runs (default iso*, uniax*).
+    #[serde(default = "st_normal")]
+    pub normal: Vec<String>,
+    /// A3..A6 from these runs (default shear*, sshear*, tshear*).
+    #[serde(default = "st_shear")]
+    pub shear: Vec<String>,
+    /// B1, B2 from these runs (default as shear).
+    #[serde(default = "st_shear")]
+    pub rate: Vec<String>,
+    /// Refine all free parameters jointly on all training runs (gamma stays fixed: the gauge).
+    #[serde(default = "yes")]
+    pub joint: bool,
+}
+
+impl Default for StagesConfig {
+    fn default() -> Self {
+        StagesConfig {
+            state: st_state(),
+            normal: st_normal(),
+            shear: st_shear(),
+            rate: st_shear(),
+            joint: true,
+        }
+    }
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn ms() -> usize {
+    3
+}
+fn iters() -> u64 {
+    500
+}
+fn refit() -> usize {
+    4
+}
+
+/// `[fit]`: weights and solver settings.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitConfig {
+    /// Weight of the normal-stress residuals.
+    #[serde(default = "one")]
+    pub weight_normal: f64,
+    /// Weight of the shear-stress residuals.
+    #[serde(default = "one")]
+    pub weight_shear: f64,
+    /// Per-run weights by pattern (first match wins; default 1).
+    #[serde(default)]
+    pub run_weights: BTreeMap<String, f64>,
+    /// Stress scale dividing residuals, Pa (default: RMS stress component of the training data).
+    #[serde(default)]
+    pub stress_scale: Option<f64>,
+    /// Number of starts per stage (the first is the config's initial values).
+    #[serde(default = "ms")]
+    pub multistart: usize,
+    /// Seed of the multi-start perturbations.
+    #[serde(default)]
+    pub seed: u64,
+    /// Iterations of the local solver per solve (one Jacobian each).
+    #[serde(default = "iters")]
+    pub max_iters: u64,
+    /// Outer iterations of (re-reference strain with rho_0, refit).
+    #[serde(default = "refit")]
+    pub reference_iterations: usize,
+    /// Also refine rho_0, rho_max and the shape in the joint stage.
+    #[serde(default = "yes")]
+    pub joint_state: bool,
+    /// Write PNG plots next to the report.
+    #[serde(default = "yes")]
+    pub plots: bool,
+    /// Local solver: levenberg_marquardt (default) or gauss_newton_ls.
+    #[serde(default)]
+    pub solver: super::fit::SolverKind,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            weight_normal: 1.0,
+            weight_shear: 1.0,
+            run_weights: BTreeMap::new(),
+            stress_scale: None,
+            multistart: ms(),
+            seed: 0,
+            max_iters: iters(),
+            reference_iterations: refit(),
+            joint_state: true,
+            plots: true,
+            solver: Default::default(),
+        }
+    }
+}
+
+/// The whole calibration config.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Data.
+    pub data: DataConfig,
+    /// Law options (defaults: frobenius, rate_of_deformation, alpha_carries_pa,
+    /// compression_positive).
+    #[serde(default)]
+    pub options: LawOptions,
+    /// State equation.
+    pub state: StateConfig,
+    /// A1..A6 (absent coefficients are zero).
+    #[serde(default)]
+    pub coefficients: BTreeMap<String, CoefConfig>,
+    /// Rate terms (absent: no rate term).
+    #[serde(default)]
+    pub rate: Option<RateConfig>,
+    /// Stages.
+    #[serde(default)]
+    pub stages: StagesConfig,
+    /// Solver and weights.
+    #[serde(default)]
+    pub fit: FitConfig,
+}
+
+/// Config errors.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// Could not read the file.
+    #[error("{path}: {source}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax or schema error (line and column from the parser).
+    #[error("{path}: {msg}")]
+    Toml {
+        /// File.
+        path: PathBuf,
+        /// Parser message with line, column and key.
+        msg: String,
+    },
+    /// A value is wrong.
+    #[error("{path}: key '{key}': {msg}")]
+    Invalid {
+        /// File.
+        path: PathBuf,
+        /// Dotted key.
+        key: String,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+/// Family default for parameter `name`.
+pub fn default_param(family: &Family, name: &str) -> ParamSpec {
+    match (family, name) {
+        (Family::Power, "e0") => ParamSpec::bounded(0.01, 1e-6, 1.0),
+        (Family::Power, "b") => ParamSpec::bounded(-1.0, -4.0, 4.0),
+        (Family::Saturating, "e_c") => ParamSpec::bounded(0.02, 1e-6, 10.0),
+        _ => ParamSpec::free(0.0),
+    }
+}
+
+impl Config {
+    /// Parse TOML text; `path` names the file in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        let c: Config = toml::from_str(text).map_err(|e| ConfigError::Toml {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })?;
+        c.validate(path)?;
+        Ok(c)
+    }
+
+    /// Read and parse a config file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Config::parse(&text, path)
+    }
+
+    /// Family of coefficient `k` (0-based) and its parameter specs in family order.
+    pub fn coef(&self, k: usize, path: &Path) -> Result<(Family, Vec<ParamSpec>), ConfigError> {
+        let name = format!("A{}", k + 1);
+        let Some(c) = self.coefficients.get(&name) else {
+            return Ok((Family::Zero, vec![]));
+        };
+        let key = format!("coefficients.{name}");
+        let bad = |key: String, msg: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            key,
+            msg,
+        };
+        let fam = Family::from_name(&c.family, c.degree).map_err(|m| bad(key.clone(), m))?;
+        let names: Vec<String> = (0..fam.n_params()).map(|i| fam.param_name(i)).collect();
+        if let Some(u) = c.params.keys().find(|n| !names.contains(n)) {
+            return Err(bad(
+                format!("{key}.params.{u}"),
+                format!("unknown parameter for family '{}' (known: {names:?})", fam.name()),
+            ));
+        }
+        let specs = names
+            .iter()
+            .map(|n| c.params.get(n).copied().unwrap_or(default_param(&fam, n)))
+            .collect();
+        Ok((fam, specs))
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let bad = |key: &str, msg: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            msg,
+        };
+        if self.data.samples.is_empty() {
+            return Err(bad("data.samples", "no sample files given".into()));
+        }
+        for (k, v) in [
+            ("data.particle_density", self.data.particle_density),
+            ("data.grain_diameter", self.data.grain_diameter),
+            ("data.gravity", self.data.gravity),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(k, format!("{v} must be finite and > 0")));
+            }
+        }
+        if let Some(k) = self
+            .coefficients
+            .keys()
+            .find(|k| !["A1", "A2", "A3", "A4", "A5", "A6"].contains(&k.as_str()))
+        {
+            return Err(bad("coefficients", format!("unknown coefficient '{k}' (A1..A6)")));
+        }
+        for k in 0..6 {
+            let (_, specs) = self.coef(k, path)?;
+            for s in specs {
+                check_spec(&s).map_err(|m| bad(&format!("coefficients.A{}", k + 1), m))?;
+            }
+        }
+        let st = &self.state;
+        for (k, s) in [("state.gamma", &st.gamma), ("state.rho_0", &st.rho_0), ("state.rho_max", &st.rho_max)] {
+            check_spec(s).map_err(|m| bad(k, m))?;
+        }
+        match (st.form.has_shape(), &st.shape) {
+            (true, None) => {
+                return Err(bad(
+                    "state.shape",
+                    format!("form '{}' needs a shape parameter", st.form.name()),
+                ))
+            }
+            (false, Some(_)) => {
+                return Err(bad("state.shape", "gutfraind_savage has no shape parameter".into()))
+            }
+            (_, Some(s)) => check_spec(s).map_err(|m| bad("state.shape", m))?,
+            _ => {}
+        }
+        if st.rho_max.init <= st.rho_0.init {
+            return Err(bad(
+                "state.rho_max",
+                format!("init {} must exceed rho_0 init {}", st.rho_max.init, st.rho_0.init),
+            ));
+        }
+        if let Some(r) = &self.rate {
+            check_spec(&r.b1).map_err(|m| bad("rate.B1", m))?;
+            check_spec(&r.b2).map_err(|m| bad("rate.B2", m))?;
+        }
+        let f = &self.fit;
+        if !(f.weight_normal >= 0.0 && f.weight_shear >= 0.0) {
+            return Err(bad("fit.weight_*", "weights must be >= 0".into()));
+        }
+        if f.multistart == 0 {
+            return Err(bad("fit.multistart", "must be >= 1".into()));
+        }
+        Ok(())
+    }
+}
+
+fn check_spec(s: &ParamSpec) -> Result<(), String> {
+    if !s.init.is_finite() {
+        return Err(format!("init {} is not finite", s.init));
+    }
+    if let (Some(lo), Some(hi)) = (s.min, s.max) {
+        if !(lo < hi) {
+            return Err(format!("min {lo} must be < max {hi}"));
+        }
+    }
+    if !s.fixed {
+        if let Some(lo) = s.min {
+            if s.init < lo {
+                return Err(format!("init {} below min {lo}", s.init));
+            }
+        }
+        if let Some(hi) = s.max {
+            if s.init > hi {
+                return Err(format!("init {} above max {hi}", s.init));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether `name` matches `pattern` (`*` matches any run of characters).
+pub fn glob_match(pattern: &str, name: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('*').collect();
+    if parts.len() == 1 {
+        return pattern == name;
+    }
+    let mut rest = name;
+    for (i, p) in parts.iter().enumerate() {
+        if i == 0 {
+            if !rest.starts_with(p) {
+                return false;
+            }
+            rest = &rest[p.len()..];
+        } else if i == parts.len() - 1 {
+            return rest.ends_with(p);
+        } else if let Some(pos) = rest.find(p) {
+            rest = &rest[pos + p.len()..];
+        } else {
+            return false;
+        }
+    }
+    true
+}
+
+/// Whether `name` matches any of `patterns`.
+pub fn matches_any(patterns: &[String], name: &str) -> bool {
+    patterns.iter().any(|p| glob_match(p, name))
+}
