@@ -220,6 +220,9 @@ fn ms() -> usize {
 fn iters() -> u64 {
     500
 }
+fn sub() -> usize {
+    4000
+}
 fn refit() -> usize {
     4
 }
@@ -258,6 +261,10 @@ pub struct FitConfig {
     /// Write PNG plots next to the report.
     #[serde(default = "yes")]
     pub plots: bool,
+    /// Largest number of samples used by the stages and the first joint pass (every k-th
+    /// sample); the final joint refinement uses all of them. 0: no thinning.
+    #[serde(default = "sub")]
+    pub subsample: usize,
     /// Local solver: levenberg_marquardt (default) or gauss_newton_ls.
     #[serde(default)]
     pub solver: super::fit::SolverKind,
@@ -277,6 +284,7 @@ impl Default for FitConfig {
             joint_state: true,
             plots: true,
             solver: Default::default(),
+            subsample: sub(),
         }
     }
 }

@@ -183,8 +183,8 @@ pub enum Kind {
 /// then moves with the candidate rho_0, so the fitted rho_0 and the strain it implies are
 /// consistent by construction (no outer iteration needed).
 pub struct RerefCtx {
-    /// All input samples.
-    pub samples: Arc<Vec<crate::samples::Sample>>,
+    /// All input samples, prepared.
+    pub prepared: super::reref::Prepared,
     /// Index into `samples` of each fit sample.
     pub index: Vec<usize>,
     /// Missing-history rule.
@@ -202,8 +202,11 @@ impl RerefCtx {
         missing: super::config::MissingHistory,
         chains: Vec<super::config::ChainConfig>,
     ) -> RerefCtx {
+        // The consistency check already passed on the same samples.
+        let prepared = super::reref::prepare(&samples, &chains, f64::INFINITY)
+            .unwrap_or_else(|_| super::reref::prepare(&[], &[], f64::INFINITY).expect("empty"));
         RerefCtx {
-            samples,
+            prepared,
             index,
             missing,
             chains,
@@ -220,11 +223,7 @@ impl RerefCtx {
                 return v.clone();
             }
         }
-        // The consistency check already passed at the initial rho_0 (it does not depend on it).
-        let v = super::reref::rereference(&self.samples, rho_0, self.missing, &self.chains, f64::INFINITY)
-            .map(|(e, _)| e)
-            .unwrap_or_else(|_| vec![None; self.samples.len()]);
-        let v = Arc::new(v);
+        let v = Arc::new(self.prepared.apply(rho_0, self.missing).0);
         if let Ok(mut c) = self.cache.lock() {
             if c.len() >= 4 {
                 c.remove(0);
@@ -359,23 +358,70 @@ impl Problem {
         DVector::from_vec(r)
     }
 
-    /// Central-difference Jacobian of the residuals in u.
+    /// Jacobian of the residuals in u: analytic for the coefficient and rate parameters of a
+    /// law problem (one pass over the samples), central differences for the state-equation
+    /// parameters (which also move the strain reference).
     pub fn jacobian_u(&self, u: &DVector<f64>) -> DMatrix<f64> {
         let m = self.n_residuals();
         let n = u.len();
-        let cols: Vec<DVector<f64>> = (0..n)
+        let analytic = |t: Target| matches!(t, Target::Coef(..) | Target::B1 | Target::B2);
+        let mut ja = None;
+        if let Kind::Law { comps } = self.kind {
+            let law = self.law_at(u);
+            let eref = self.reref.as_ref().map(|rc| (rc.at(law.state.rho_0), rc));
+            let nc = self.ncomp();
+            let free = &self.free;
+            let (wc, scale) = (self.wc, self.scale);
+            let mut buf = vec![0.0; m * n];
+            // Row-major blocks of nc rows x n columns per sample.
+            buf.par_chunks_mut(nc * n)
+                .zip(self.samples.par_iter().enumerate())
+                .for_each(|(out, (i, s))| {
+                    let e = match &eref {
+                        Some((v, rc)) => v[rc.index[i]],
+                        None => Some(s.e),
+                    };
+                    let Some(e) = e else { return };
+                    let (_, ds, db1, db2, x) = law.stress_derivatives(&e, &s.d, s.rho);
+                    for (col, (t, tr)) in free.iter().enumerate() {
+                        if !analytic(*t) {
+                            continue;
+                        }
+                        let dsp = match *t {
+                            Target::Coef(k, ip) => ds[k] * law.a[k].dparams(x)[ip],
+                            Target::B1 => db1,
+                            _ => db2,
+                        } * tr.dxdu(u[col]);
+                        let mut row = 0;
+                        for (c, (a, b)) in crate::samples::VOIGT_PAIRS.iter().enumerate() {
+                            if comps[c] {
+                                let w = if c < 3 { wc[0] } else { wc[1] };
+                                out[row * n + col] = s.w * w * dsp[(*a, *b)] / scale;
+                                row += 1;
+                            }
+                        }
+                    }
+                });
+            ja = Some(DMatrix::from_row_slice(m, n, &buf));
+        }
+        let cols: Vec<Option<DVector<f64>>> = (0..n)
             .map(|j| {
+                if ja.is_some() && analytic(self.free[j].0) {
+                    return None;
+                }
                 let h = 1e-5 * u[j].abs().max(1.0);
                 let mut up = u.clone();
                 up[j] += h;
                 let mut um = u.clone();
                 um[j] -= h;
-                (self.residuals(&up) - self.residuals(&um)) / (2.0 * h)
+                Some((self.residuals(&up) - self.residuals(&um)) / (2.0 * h))
             })
             .collect();
-        let mut jm = DMatrix::zeros(m, n);
+        let mut jm = ja.unwrap_or_else(|| DMatrix::zeros(m, n));
         for (j, c) in cols.iter().enumerate() {
-            jm.set_column(j, c);
+            if let Some(c) = c {
+                jm.set_column(j, c);
+            }
         }
         jm
     }
@@ -449,6 +495,8 @@ pub struct Solved {
     pub cost: f64,
     /// Which method produced it.
     pub method: String,
+    /// Local-solver iterations (Jacobians).
+    pub iterations: u64,
 }
 
 fn best_of(p: &Problem) -> (f64, DVector<f64>) {
@@ -464,6 +512,7 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
     let r0 = p.residuals(u0);
     p.record(u0, &r0);
     let c0 = r0.norm_squared();
+    let iters = std::cell::Cell::new(0u64);
     let local = |p: &Arc<Problem>, start: DVector<f64>| -> bool {
         p.calls.store(0, Ordering::Relaxed);
         let prob = ProblemRef(p.clone());
@@ -471,6 +520,7 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
             SolverKind::LevenbergMarquardt => Executor::new(prob, super::lm::LevenbergMarquardt::default())
                 .configure(|s| s.param(start).max_iters(max_iters))
                 .run()
+                .map(|r| iters.set(iters.get() + r.state().get_iter()))
                 .is_ok(),
             SolverKind::GaussNewtonLs => {
                 let Ok(ls) = BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).expect("valid c")).rho(0.5) else {
@@ -515,7 +565,12 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
         method = format!("nelder_mead+{method}");
     }
     let (c, u) = best_of(&p);
-    Solved { u, cost: c, method }
+    Solved {
+        u,
+        cost: c,
+        method,
+        iterations: iters.get(),
+    }
 }
 
 /// Local least-squares solver.

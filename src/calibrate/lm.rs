@@ -21,6 +21,8 @@ pub struct LevenbergMarquardt {
     pub xtol: f64,
     /// Rejected trial steps per iteration before giving up.
     pub max_trials: usize,
+    /// Use geodesic acceleration.
+    pub geodesic: bool,
     converged: bool,
 }
 
@@ -32,6 +34,7 @@ impl Default for LevenbergMarquardt {
             ftol: 1e-15,
             xtol: 1e-14,
             max_trials: 40,
+            geodesic: true,
             converged: false,
         }
     }
@@ -85,7 +88,25 @@ where
             for i in 0..n {
                 m[(i, i)] += self.mu * diag[i];
             }
-            let step = m.cholesky().map(|ch| ch.solve(&(-&g)));
+            let chol = m.cholesky();
+            let step = chol.as_ref().map(|ch| ch.solve(&(-&g)));
+            // Geodesic acceleration (Transtrum & Sethna 2012): a second-order correction along
+            // the curved valleys typical of amplitude-shape pairs such as a (|E| + e0)^b,
+            // from one extra residual evaluation; used only while it stays small.
+            let step = match (step, chol.as_ref()) {
+                (Some(v), Some(ch)) if self.geodesic => {
+                    let h = 0.1;
+                    let rh = problem.apply(&(&x + &v * h))?;
+                    let rvv = ((rh - &r) / h - &j * &v) * (2.0 / h);
+                    let acc = ch.solve(&(-(j.transpose() * rvv)));
+                    if acc.iter().all(|a| a.is_finite()) && 2.0 * acc.norm() <= 0.75 * v.norm() {
+                        Some(v + acc * 0.5)
+                    } else {
+                        None
+                    }
+                }
+                (s, _) => s,
+            };
             if let Some(dx) = step {
                 let xn = &x + &dx;
                 let rn = problem.apply(&xn)?;

@@ -138,6 +138,8 @@ pub struct StageReport {
     pub method: String,
     /// Number of starts.
     pub starts: usize,
+    /// Local-solver iterations of the best start.
+    pub iterations: u64,
     /// Skipped (no runs for this stage, or nothing free): why.
     pub skipped: Option<String>,
 }
@@ -300,6 +302,7 @@ struct Ctx<'a> {
     defs: &'a [ParamDef],
     scale: f64,
     reports: Vec<StageReport>,
+    multistart: usize,
 }
 
 impl Ctx<'_> {
@@ -326,6 +329,7 @@ impl Ctx<'_> {
             cost_final: 0.0,
             method: String::new(),
             starts: 0,
+            iterations: 0,
             skipped: Some(why),
         };
         if free.is_empty() {
@@ -385,7 +389,7 @@ impl Ctx<'_> {
         let (best, starts) = fit::multistart(
             make,
             &u0,
-            self.cfg.fit.multistart,
+            self.multistart,
             self.cfg.fit.seed.wrapping_add(iteration as u64 * 1000),
             self.cfg.fit.max_iters,
             self.cfg.fit.solver,
@@ -401,6 +405,7 @@ impl Ctx<'_> {
             cost_final: best.cost,
             method: best.method.clone(),
             starts,
+            iterations: best.iterations,
             skipped: None,
         });
         Ok(Some((p, best.u, best.cost)))
@@ -465,6 +470,7 @@ pub fn fit_samples(
         defs: &defs,
         scale,
         reports: Vec::new(),
+        multistart: cfg.fit.multistart,
     };
     let free_of = |pred: &dyn Fn(Target) -> bool| -> Vec<usize> {
         defs.iter()
@@ -521,30 +527,42 @@ pub fn fit_samples(
         )?;
         e_ref = er;
         infos = inf;
-        let build = |pats: Option<&[String]>| -> (Vec<FitSample>, Vec<String>) {
+        // Samples of a stage: its runs' training samples with a strain reference, thinned to at
+        // most `fit.subsample` (every k-th, so each run keeps its whole strain range) when
+        // `thin`; the final joint refinement always uses every sample.
+        let build = |pats: Option<&[String]>, thin: bool| -> (Vec<FitSample>, Vec<String>, Vec<usize>) {
             let rs: Vec<String> = match pats {
                 Some(p) => stage_runs(p),
                 None => runs.iter().filter(|r| !held.contains(*r)).cloned().collect(),
             };
-            let v = train_idx
+            let mut index: Vec<usize> = train_idx
                 .iter()
-                .filter(|&&i| rs.contains(&samples[i].run))
-                .filter_map(|&i| {
+                .copied()
+                .filter(|&i| rs.contains(&samples[i].run) && e_ref[i].is_some())
+                .collect();
+            let cap = cfg.fit.subsample;
+            if thin && cap > 0 && index.len() > cap {
+                let k = index.len().div_ceil(cap);
+                index = index.into_iter().step_by(k).collect();
+            }
+            let v = index
+                .iter()
+                .map(|&i| {
                     let s = &samples[i];
-                    e_ref[i].map(|e| FitSample {
-                        e,
+                    FitSample {
+                        e: e_ref[i].unwrap_or_default(),
                         d: s.d,
                         rho: s.rho_b,
                         s: s.s,
                         w: run_weight(&s.run),
                         run: run_idx[s.run.as_str()],
-                    })
+                    }
                 })
                 .collect();
-            (v, rs)
+            (v, rs, index)
         };
         if it == 0 || !cfg.stages.joint {
-            let (fs, rs) = build(Some(&cfg.stages.normal));
+            let (fs, rs, _) = build(Some(&cfg.stages.normal), true);
             ctx.stage(
                 "normal",
                 it,
@@ -555,7 +573,7 @@ pub fn fit_samples(
                 &mut law,
                 None,
             )?;
-            let (fs, rs) = build(Some(&cfg.stages.shear));
+            let (fs, rs, _) = build(Some(&cfg.stages.shear), true);
             ctx.stage(
                 "shear",
                 it,
@@ -566,7 +584,7 @@ pub fn fit_samples(
                 &mut law,
                 None,
             )?;
-            let (fs, rs) = build(Some(&cfg.stages.rate));
+            let (fs, rs, _) = build(Some(&cfg.stages.rate), true);
             ctx.stage(
                 "rate",
                 it,
@@ -579,12 +597,8 @@ pub fn fit_samples(
             )?;
         }
         let joint_state = cfg.fit.joint_state;
-        let (fs, rs) = build(None);
-        let index: Vec<usize> = train_idx
-            .iter()
-            .copied()
-            .filter(|&i| e_ref[i].is_some())
-            .collect();
+        let (fs, rs, index) = build(None, true);
+        let full_n = build(None, false).0.len();
         if fs.is_empty() {
             return Err(CalibrateError::NoData(
                 "no training sample has a strain reference (missing_history = drop?)".into(),
@@ -605,7 +619,23 @@ pub fn fit_samples(
             ))
         });
         if cfg.stages.joint {
-            last = ctx.stage("joint", it, Kind::Law { comps: all }, fs, rs, jfree, &mut law, rc)?;
+            last = ctx.stage("joint", it, Kind::Law { comps: all }, fs, rs.clone(), jfree.clone(), &mut law, rc)?;
+            if full_n > last.as_ref().map(|l| l.0.samples.len()).unwrap_or(full_n) {
+                // Refine on every sample from the thinned optimum (few iterations).
+                let (fs, rs, index) = build(None, false);
+                let rc = rho0_free.then(|| {
+                    Arc::new(fit::RerefCtx::new(
+                        all_samples.clone(),
+                        index,
+                        cfg.data.missing_history,
+                        cfg.data.chain.clone(),
+                    ))
+                });
+                let ms = ctx.multistart;
+                ctx.multistart = 1;
+                last = ctx.stage("joint_full", it, Kind::Law { comps: all }, fs, rs, jfree, &mut law, rc)?;
+                ctx.multistart = ms;
+            }
         } else {
             let tr: Vec<(Target, Transform)> = jfree
                 .iter()

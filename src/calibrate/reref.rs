@@ -94,6 +94,26 @@ fn sandwich(s: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix3<f64> {
     (r + r.transpose()) * 0.5
 }
 
+/// One history prepared for repeated re-referencing (everything that does not depend on rho_0).
+#[derive(Debug, Clone)]
+struct PreparedHistory {
+    runs: Vec<String>,
+    idx: Vec<usize>,
+    binv: Vec<Matrix3<f64>>,
+    half: Vec<Matrix3<f64>>,
+    rho: Vec<f64>,
+    rho_ref: f64,
+    spread: f64,
+}
+
+/// Samples prepared for re-referencing at any rho_0 (the fit re-references inside its
+/// residuals when rho_0 is free, so this must be cheap: no eigen decompositions per sample).
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    histories: Vec<PreparedHistory>,
+    n: usize,
+}
+
 /// Re-referenced E per sample (`None` where dropped) and one info per history.
 ///
 /// `chains` lists runs that continue each other; every other run is its own history. Within a
@@ -105,6 +125,15 @@ pub fn rereference(
     chains: &[ChainConfig],
     consistency_tol: f64,
 ) -> Result<(Vec<Option<Matrix3<f64>>>, Vec<HistoryInfo>), RerefError> {
+    Ok(prepare(samples, chains, consistency_tol)?.apply(rho_0, missing))
+}
+
+/// Order samples into histories, recover Binv and check rho_b det F (see [`rereference`]).
+pub fn prepare(
+    samples: &[Sample],
+    chains: &[ChainConfig],
+    consistency_tol: f64,
+) -> Result<Prepared, RerefError> {
     let mut by_run: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
     for (i, s) in samples.iter().enumerate() {
         by_run.entry(s.run.as_str()).or_default().push(i);
@@ -136,10 +165,8 @@ pub fn rereference(
             histories.push((vec![r.to_string()], true));
         }
     }
-    let mut out = vec![None; samples.len()];
-    let mut infos = Vec::new();
+    let mut out = Vec::new();
     for (runs, composed) in histories {
-        // Binv from the history's reference, per sample in order.
         let mut idx = Vec::new();
         let mut binv = Vec::new();
         let mut prev_end: Option<Matrix3<f64>> = None;
@@ -167,7 +194,6 @@ pub fn rereference(
             }
             prev_end = last;
         }
-        // Reference density from rho det F = rho / sqrt(det Binv).
         let rref: Vec<f64> = idx
             .iter()
             .zip(&binv)
@@ -197,9 +223,47 @@ pub fn rereference(
                 step_hi: samples[idx[hi]].step,
             });
         }
-        // The reference state (E = 0) as a virtual first point of the history.
-        let rho_ref = rref.first().copied().unwrap_or(mean);
-        let mut prev: (Matrix3<f64>, f64) = (Matrix3::identity(), rho_ref);
+        let half = binv.iter().map(|b| sym_pow(b, 0.5)).collect();
+        let rho = idx.iter().map(|&i| samples[i].rho_b).collect();
+        out.push(PreparedHistory {
+            runs,
+            idx,
+            binv,
+            half,
+            rho,
+            rho_ref: rref.first().copied().unwrap_or(mean),
+            spread,
+        });
+    }
+    Ok(Prepared {
+        histories: out,
+        n: samples.len(),
+    })
+}
+
+impl Prepared {
+    /// Re-referenced strains at `rho_0`.
+    pub fn apply(&self, rho_0: f64, missing: MissingHistory) -> (Vec<Option<Matrix3<f64>>>, Vec<HistoryInfo>) {
+        use rayon::prelude::*;
+        let per: Vec<(Vec<(usize, Option<Matrix3<f64>>)>, HistoryInfo)> =
+            self.histories.par_iter().map(|h| h.apply(rho_0, missing)).collect();
+        let mut out = vec![None; self.n];
+        let mut infos = Vec::new();
+        for (v, info) in per {
+            for (i, e) in v {
+                out[i] = e;
+            }
+            infos.push(info);
+        }
+        (out, infos)
+    }
+}
+
+impl PreparedHistory {
+    fn apply(&self, rho_0: f64, missing: MissingHistory) -> (Vec<(usize, Option<Matrix3<f64>>)>, HistoryInfo) {
+        let rho_ref = self.rho_ref;
+        // The reference state (E = 0) is a virtual first point of the history.
+        let mut prev: (Matrix3<f64>, Matrix3<f64>, f64) = (Matrix3::identity(), Matrix3::identity(), rho_ref);
         let mut crossing: Option<Matrix3<f64>> = None;
         let mut crossings = 0usize;
         let mut below = rho_ref <= rho_0;
@@ -208,9 +272,9 @@ pub fn rereference(
             match missing {
                 MissingHistory::Isotropic => {
                     // Virtual isotropic compression rho_0 -> rho_ref: Binv_c = s^2 I,
-                    // s = (rho_0/rho_ref)^(1/3).
+                    // s = (rho_0/rho_ref)^(1/3); its inverse is s^-2 I.
                     let s = (rho_0 / rho_ref).powf(1.0 / 3.0);
-                    crossing = Some(Matrix3::identity() * (s * s));
+                    crossing = Some(Matrix3::identity() / (s * s));
                     how = "isotropic_assumption";
                 }
                 MissingHistory::Keep => {
@@ -220,49 +284,54 @@ pub fn rereference(
                 MissingHistory::Drop => how = "dropped",
             }
         }
-        for (k, &i) in idx.iter().enumerate() {
-            let rho = samples[i].rho_b;
-            let b = binv[k];
+        let mut out = Vec::with_capacity(self.idx.len());
+        for k in 0..self.idx.len() {
+            let i = self.idx[k];
+            let (b, hb, rho) = (self.binv[k], self.half[k], self.rho[k]);
             if rho <= rho_0 {
                 below = true;
-                out[i] = Some(Matrix3::zeros());
+                out.push((i, Some(Matrix3::zeros())));
             } else {
                 if below {
                     // Crossed between prev and this sample: log-interpolate the stretch.
-                    let (bp, rp) = prev;
+                    let (bp, hp, rp) = prev;
                     let t = if rho > rp && rp < rho_0 {
                         ((rho_0 / rp).ln() / (rho / rp).ln()).clamp(0.0, 1.0)
                     } else {
                         0.0
                     };
-                    let hp = sym_pow(&bp, 0.5);
-                    let hpi = sym_pow(&bp, -0.5);
+                    let _ = bp;
+                    let hpi = hp.try_inverse().unwrap_or_else(Matrix3::identity);
                     let step = sym_pow(&(hpi * b * hpi), t);
                     let c = hp * step * hp;
-                    crossing = Some((c + c.transpose()) * 0.5);
+                    let c = (c + c.transpose()) * 0.5;
+                    // Store the inverse of Binv_c.
+                    crossing = Some(c.try_inverse().unwrap_or_else(Matrix3::identity));
                     crossings += 1;
                     below = false;
                     how = "crossing";
                 }
                 match &crossing {
-                    Some(c) => {
-                        let ci = c.try_inverse().unwrap_or_else(Matrix3::identity);
-                        let bi = sandwich(&b, &ci);
-                        out[i] = Some((Matrix3::identity() - bi) * 0.5);
+                    Some(ci) => {
+                        let bi = hb * ci * hb;
+                        let bi = (bi + bi.transpose()) * 0.5;
+                        out.push((i, Some((Matrix3::identity() - bi) * 0.5)));
                     }
                     // Dropped: no reference until the history first crosses rho_0.
-                    None => {}
+                    None => out.push((i, None)),
                 }
             }
-            prev = (b, rho);
+            prev = (b, hb, rho);
         }
-        infos.push(HistoryInfo {
-            runs,
-            rho_reference: rho_ref,
-            density_spread: spread,
-            crossings,
-            reference: how.to_string(),
-        });
+        (
+            out,
+            HistoryInfo {
+                runs: self.runs.clone(),
+                rho_reference: rho_ref,
+                density_spread: self.spread,
+                crossings,
+                reference: how.to_string(),
+            },
+        )
     }
-    Ok((out, infos))
 }

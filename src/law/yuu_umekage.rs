@@ -257,6 +257,74 @@ impl YuuUmekage {
         }
     }
 
+    /// Stress (unclamped) with its derivatives with respect to the values of A1..A6 at |E| and
+    /// to B1, B2; for the calibration's analytic Jacobian. Returns (stress, dS/dA_k, dS/dB1,
+    /// dS/dB2, |E|).
+    pub fn stress_derivatives(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho: f64,
+    ) -> (Matrix3<f64>, [Matrix3<f64>; 6], Matrix3<f64>, Matrix3<f64>, f64) {
+        let x = self.strain_norm(e);
+        let es = match self.options.strain_sign {
+            StrainSign::CompressionPositive => -e,
+            StrainSign::TensionPositive => *e,
+        };
+        let ee = |i: usize, j: usize| es[(i, j)];
+        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let f = self.f(rho);
+        let fa = f * self.alpha;
+        // Normal-row bases: row i = sum_k a_k nb[k][i].
+        let nb = [
+            [ee(0, 0), ee(1, 1), ee(2, 2)],
+            [ee(1, 1) + ee(2, 2), ee(2, 2) + ee(0, 0), ee(0, 0) + ee(1, 1)],
+            [ee(0, 1) + ee(0, 2), ee(1, 0) + ee(1, 2), ee(2, 0) + ee(2, 1)],
+        ];
+        // Shear-row bases (xy, yz, zx) for A4, A5, A6.
+        let sb = [
+            [ee(0, 1), ee(1, 2), ee(2, 0)],
+            [ee(0, 2), ee(1, 0), ee(2, 1)],
+            [ee(2, 1), ee(0, 2), ee(1, 0)],
+        ];
+        let n: [f64; 3] = std::array::from_fn(|i| fa * (a[0] * nb[0][i] + a[1] * nb[1][i] + a[2] * nb[2][i]));
+        let tr = n[0] + n[1] + n[2];
+        let tau = tr.abs() / 2.0;
+        let sgn = if tr < 0.0 { -1.0 } else { 1.0 };
+        let br: [f64; 3] = std::array::from_fn(|i| a[3] * sb[0][i] + a[4] * sb[1][i] + a[5] * sb[2][i]);
+        let c0 = (self.grain_diameter / self.gravity).sqrt();
+        let off = match self.options.shear_rate {
+            ShearRate::RateOfDeformation => 1.0,
+            ShearRate::Engineering => 2.0,
+        };
+        let sym = |nn: [f64; 3], ss: [f64; 3]| Matrix3::new(nn[0], ss[0], ss[2], ss[0], nn[1], ss[1], ss[2], ss[1], nn[2]);
+        // Rate stress per unit tau (for B1, B2 and for the tau derivative).
+        let mut rd1 = Matrix3::zeros();
+        let mut rd2 = Matrix3::zeros();
+        for i in 0..3 {
+            for j in 0..3 {
+                if i == j {
+                    rd1[(i, j)] = -c0 * d[(i, j)];
+                } else {
+                    rd2[(i, j)] = -c0 * off * d[(i, j)];
+                }
+            }
+        }
+        let rate_per_tau = rd1 * self.b1 + rd2 * self.b2;
+        let s_static = sym(n, std::array::from_fn(|i| f * tau * br[i]));
+        let stress = s_static + rate_per_tau * tau;
+        let mut ds = [Matrix3::zeros(); 6];
+        for k in 0..3 {
+            let dn: [f64; 3] = std::array::from_fn(|i| fa * nb[k][i]);
+            let dtau = sgn * (dn[0] + dn[1] + dn[2]) / 2.0;
+            ds[k] = sym(dn, std::array::from_fn(|i| f * dtau * br[i])) + rate_per_tau * dtau;
+        }
+        for k in 3..6 {
+            ds[k] = sym([0.0; 3], std::array::from_fn(|i| f * tau * sb[k - 3][i]));
+        }
+        (stress, ds, rd1 * tau, rd2 * tau, x)
+    }
+
     /// Copy with the validity ranges removed (for fitting and for reference evaluations).
     pub fn unbounded(&self) -> YuuUmekage {
         YuuUmekage {
