@@ -7,8 +7,8 @@
 //!   a2/a1 = 0.5 (lateral stress ratio K0 = A2/A1 = 0.5 in uniaxial strain, Jaky's 1 - sin 30deg),
 //!   scaled so that the mean stress of isotropic compression from rho_0 to 0.6 rho_p equals
 //!   P(rho) (the gauge of section "Reading of f and alpha"); e0 = 0.005;
-//! - A4 = a4/(|E| + e0) with a4 chosen so that in simple shear at 0.6 rho_p the stress ratio
-//!   |S_xy|/p tends to tan 30deg (friction-like: bounded, set by the pressure);
+//! - A4 = a4/(|E| + e0) with a4 chosen so that simple shear of 0.8 at 0.6 rho_p gives the stress
+//!   ratio |S_xy|/p = tan 30deg (friction-like: the ratio is bounded and set by the pressure);
 //! - B1 = B2 = 1 (a weak rate stiffening: about +7 % of p at 10 1/s).
 
 use super::family::{Coef, Family};
@@ -35,16 +35,12 @@ pub fn glass_200um() -> YuuUmekage {
     let sum = (x + e0) / e; // a1 + 2 a2
     let a1 = sum / 2.0;
     let a2 = 0.5 * a1;
-    // Simple shear: |E| ~ sqrt(2)|E_xy| at large shear; tau = 1.5 p; S_xy/p = 1.5 f a4 E_xy/(|E|+e0)
-    // -> 1.5 f a4 / sqrt(2) = tan 30deg, f = P/gamma at 0.6 rho_p.
-    let f = state.shape_value(rho);
-    let a4 = (30f64.to_radians().tan()) * 2f64.sqrt() / (1.5 * f);
     let p = |a: f64| Coef::new(Family::Power, &[a, e0, -1.0]);
-    YuuUmekage {
+    let mut law = YuuUmekage {
         options: LawOptions::default(),
         state,
         alpha: state.gamma,
-        a: [p(a1), p(a2), Coef::ZERO, p(a4), Coef::ZERO, Coef::ZERO],
+        a: [p(a1), p(a2), Coef::ZERO, p(1.0), Coef::ZERO, Coef::ZERO],
         b1: 1.0,
         b2: 1.0,
         grain_diameter: 200e-6,
@@ -54,5 +50,29 @@ pub fn glass_200um() -> YuuUmekage {
             rho_b: [state.rho_0, state.rho_cap()],
             rate: [0.0, 100.0],
         },
-    }
+    };
+    // A4: the shear rows are linear in a4 and the normal rows do not depend on it, so scale a4
+    // to give |S_xy|/p = tan 30deg in the design state of [`SHEAR_DESIGN`].
+    let ratio = simple_shear_ratio(&law, SHEAR_DESIGN);
+    law.a[3].p[0] = 30f64.to_radians().tan() / ratio;
+    law
+}
+
+/// Shear strain gamma of the design state for A4: simple shear of amount gamma applied to an
+/// isotropic compression from rho_0 to 0.6 rho_p.
+pub const SHEAR_DESIGN: f64 = 0.8;
+
+/// |S_xy| / p of `law` after simple shear `g` on top of isotropic compression from rho_0 to
+/// 1500 kg/m^3 (no rate term).
+pub fn simple_shear_ratio(law: &YuuUmekage, g: f64) -> f64 {
+    use super::{ClampCounts, ConstitutiveLaw};
+    use nalgebra::Matrix3;
+    let rho = 1500.0;
+    let s = (law.rho_0() / rho).powf(1.0 / 3.0);
+    let f = Matrix3::new(1.0, g, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0) * s;
+    let fi = f.try_inverse().unwrap_or_else(Matrix3::identity);
+    let e = (Matrix3::identity() - fi.transpose() * fi) * 0.5;
+    let mut c = ClampCounts::default();
+    let p = law.unbounded().stress_parts(&e, &Matrix3::zeros(), rho, &mut c);
+    p.static_stress[(0, 1)].abs() / (p.static_stress.trace() / 3.0)
 }

@@ -1,0 +1,215 @@
+//! The Yuu & Umekage law against hand evaluations of Eqs. 15-24, its symmetry, clamping, units
+//! options and derivatives.
+use grainsph::law::{
+    handwritten, ClampCounts, Coef, ConstitutiveLaw, Family, ShearRate, StrainSign, Units, Validity, YuuUmekage,
+};
+use nalgebra::Matrix3;
+
+fn law() -> YuuUmekage {
+    let mut l = handwritten::glass_200um();
+    l.a = [
+        Coef::constant(30.0),
+        Coef::constant(12.0),
+        Coef::constant(3.0),
+        Coef::constant(8.0),
+        Coef::constant(2.0),
+        Coef::constant(-1.5),
+    ];
+    l.b1 = 0.7;
+    l.b2 = 1.3;
+    l.validity = Validity::UNBOUNDED;
+    l
+}
+
+fn sym(c: [f64; 6]) -> Matrix3<f64> {
+    grainsph::samples::sym_from_voigt(c)
+}
+
+#[test]
+fn static_stress_matches_eqs_15_to_22_by_hand() {
+    let l = law();
+    let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
+    let rho = 1500.0;
+    let mut c = ClampCounts::default();
+    let s = l.stress(&e, &Matrix3::zeros(), rho, &mut c);
+    // Compression-positive strain sign: E' = -E.
+    let ep = -e;
+    let f = (rho - l.state.rho_0) / (l.state.rho_max - rho); // alpha_carries_pa: f = P/gamma
+    let alpha = l.state.gamma;
+    let (a1, a2, a3, a4, a5, a6) = (30.0, 12.0, 3.0, 8.0, 2.0, -1.5);
+    let g = |i: usize, j: usize| ep[(i, j)];
+    let sxx = f * alpha * (a1 * g(0, 0) + a2 * (g(1, 1) + g(2, 2)) + a3 * (g(0, 1) + g(0, 2)));
+    let syy = f * alpha * (a1 * g(1, 1) + a2 * (g(2, 2) + g(0, 0)) + a3 * (g(1, 0) + g(1, 2)));
+    let szz = f * alpha * (a1 * g(2, 2) + a2 * (g(0, 0) + g(1, 1)) + a3 * (g(2, 0) + g(2, 1)));
+    let tau = (sxx + syy + szz).abs() / 2.0;
+    let sxy = f * tau * (a4 * g(0, 1) + a5 * g(0, 2) + a6 * g(2, 1));
+    let syz = f * tau * (a4 * g(1, 2) + a5 * g(1, 0) + a6 * g(0, 2));
+    let szx = f * tau * (a4 * g(2, 0) + a5 * g(2, 1) + a6 * g(1, 0));
+    let want = [sxx, syy, szz, sxy, syz, szx];
+    let got = grainsph::samples::voigt(&s);
+    for k in 0..6 {
+        assert!((got[k] - want[k]).abs() <= 1e-12 * sxx.abs(), "component {k}: {} vs {}", got[k], want[k]);
+    }
+    assert_eq!(s, s.transpose(), "Eq. 21: symmetric");
+    // Compressive strain gives compressive (positive) normal stress with positive A's.
+    assert!(sxx > 0.0);
+    assert_eq!(c.evaluations, 1);
+    assert_eq!(c.strain + c.density + c.rate, 0);
+}
+
+#[test]
+fn zero_strain_gives_zero_static_stress_and_loose_material_is_stress_free() {
+    let l = law();
+    let mut c = ClampCounts::default();
+    assert_eq!(l.stress(&Matrix3::zeros(), &Matrix3::zeros(), 1550.0, &mut c), Matrix3::zeros());
+    let e = sym([-0.02, -0.02, -0.02, 0.0, 0.0, 0.0]);
+    assert_eq!(l.stress(&e, &Matrix3::identity(), l.state.rho_0 - 1.0, &mut c), Matrix3::zeros());
+}
+
+#[test]
+fn rate_stress_matches_eqs_23_24_and_engineering_option_doubles_shear() {
+    let mut l = law();
+    let e = sym([-0.02, -0.01, -0.015, 0.0, 0.0, 0.0]);
+    let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
+    let rho = 1500.0;
+    let mut c = ClampCounts::default();
+    let p = l.stress_parts(&e, &d, rho, &mut c);
+    let k = (l.grain_diameter / l.gravity).sqrt() * p.tau;
+    for i in 0..3 {
+        for j in 0..3 {
+            let b = if i == j { l.b1 } else { l.b2 };
+            assert!((p.rate_stress[(i, j)] + b * k * d[(i, j)]).abs() <= 1e-12 * p.tau);
+        }
+    }
+    l.options.shear_rate = ShearRate::Engineering;
+    let q = l.stress_parts(&e, &d, rho, &mut c);
+    assert!((q.rate_stress[(0, 1)] - 2.0 * p.rate_stress[(0, 1)]).abs() <= 1e-12 * p.tau);
+    assert_eq!(q.rate_stress[(0, 0)], p.rate_stress[(0, 0)]);
+    // Dissipative: the rate stress does negative work on d (compression-positive stress).
+    assert!((p.rate_stress.component_mul(&d)).sum() < 0.0);
+}
+
+#[test]
+fn isotropic_case_is_invariant_under_axis_permutation() {
+    // With A3 = A5 = A6 = 0 the law has the symmetry of the cube: relabelling the axes
+    // relabels the stress. (A general rotation is not a symmetry of the lab-frame law.)
+    let mut l = law();
+    l.a[2] = Coef::ZERO;
+    l.a[4] = Coef::ZERO;
+    l.a[5] = Coef::ZERO;
+    let q = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0); // cyclic permutation
+    let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
+    let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
+    let mut c = ClampCounts::default();
+    let s = l.stress(&e, &d, 1500.0, &mut c);
+    let sr = l.stress(&(q * e * q.transpose()), &(q * d * q.transpose()), 1500.0, &mut c);
+    assert!((sr - q * s * q.transpose()).abs().max() <= 1e-12 * s.abs().max());
+}
+
+#[test]
+fn strain_sign_options_are_mirror_images() {
+    let l = law();
+    let mut t = l;
+    t.options.strain_sign = StrainSign::TensionPositive;
+    for c in t.a.iter_mut() {
+        c.p[0] = -c.p[0];
+    }
+    let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
+    let mut c = ClampCounts::default();
+    let a = l.stress(&e, &Matrix3::zeros(), 1500.0, &mut c);
+    let b = t.stress(&e, &Matrix3::zeros(), 1500.0, &mut c);
+    assert!((a - b).abs().max() <= 1e-12 * a.abs().max());
+}
+
+#[test]
+fn units_options_give_the_same_stress_when_a4_to_a6_carry_one_over_pa() {
+    // f_carries_pa: f = P (Pa), alpha = 1, A4..A6 in 1/Pa. Same law as alpha_carries_pa with
+    // A4..A6 divided by gamma: the units option changes units, not physics.
+    let l = law();
+    let mut m = l;
+    m.options.units = Units::FCarriesPa;
+    m.alpha = 1.0;
+    for k in 3..6 {
+        m.a[k].p[0] /= l.state.gamma;
+    }
+    let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
+    let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
+    let mut c = ClampCounts::default();
+    let a = l.stress(&e, &d, 1500.0, &mut c);
+    let b = m.stress(&e, &d, 1500.0, &mut c);
+    assert!((a - b).abs().max() <= 1e-10 * a.abs().max());
+}
+
+#[test]
+fn out_of_range_evaluations_are_clamped_and_counted() {
+    let mut l = law();
+    l.validity = Validity {
+        strain: [0.0, 0.03],
+        rho_b: [1400.0, 1550.0],
+        rate: [0.0, 5.0],
+    };
+    let e = sym([-0.04, -0.04, -0.04, 0.0, 0.0, 0.0]); // |E| = 0.069 > 0.03
+    let d = sym([10.0, 0.0, -10.0, 0.0, 0.0, 0.0]); // |D| = 14.1 > 5
+    let mut c = ClampCounts::default();
+    let s = l.stress(&e, &d, 1580.0, &mut c); // rho above range
+    assert_eq!((c.strain, c.density, c.rate, c.evaluations), (1, 1, 1, 1));
+    // Same as evaluating at the range limits.
+    let en = e * (0.03 / e.norm());
+    let dn = d * (5.0 / d.norm());
+    let mut c2 = ClampCounts::default();
+    let s2 = l.unbounded().stress(&en, &dn, 1550.0, &mut c2);
+    assert!((s - s2).abs().max() <= 1e-12 * s.abs().max());
+    // Inside the ranges: nothing counted.
+    let mut c3 = ClampCounts::default();
+    l.stress(&(e * 0.3), &(d * 0.2), 1500.0, &mut c3);
+    assert_eq!((c3.strain, c3.density, c3.rate), (0, 0, 0));
+}
+
+#[test]
+fn analytic_derivatives_match_finite_differences() {
+    let mut l = law();
+    l.a[0] = Coef::new(Family::Power, &[1.0, 0.01, -0.8]);
+    let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
+    let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
+    let (s0, ds, db1, db2, x) = l.stress_derivatives(&e, &d, 1500.0);
+    let mut c = ClampCounts::default();
+    assert!((s0 - l.stress(&e, &d, 1500.0, &mut c)).abs().max() <= 1e-12 * s0.abs().max());
+    // d S / d A_k: perturb the value of A_k at x by adding a constant to a polynomial copy.
+    for k in 0..6 {
+        let h = 1e-6 * l.a[k].eval(x).abs().max(1.0);
+        let mut p = l;
+        let mut m = l;
+        p.a[k] = Coef::constant(l.a[k].eval(x) + h);
+        m.a[k] = Coef::constant(l.a[k].eval(x) - h);
+        let fd = (p.stress(&e, &d, 1500.0, &mut c) - m.stress(&e, &d, 1500.0, &mut c)) / (2.0 * h);
+        assert!((fd - ds[k]).abs().max() <= 1e-6 * ds[k].abs().max().max(1.0), "A{}", k + 1);
+    }
+    let h = 1e-6;
+    let mut p = l;
+    p.b1 += h;
+    let fd = (p.stress(&e, &d, 1500.0, &mut c) - s0) / h;
+    assert!((fd - db1).abs().max() <= 1e-5 * db1.abs().max());
+    let mut p = l;
+    p.b2 += h;
+    let fd = (p.stress(&e, &d, 1500.0, &mut c) - s0) / h;
+    assert!((fd - db2).abs().max() <= 1e-5 * db2.abs().max());
+}
+
+#[test]
+fn handwritten_law_reproduces_its_design_targets() {
+    let l = handwritten::glass_200um();
+    assert!(l.check().is_none());
+    // Isotropic compression rho_0 -> 0.6 rho_p: mean stress equals P (the gauge of the law).
+    let rho = 1500.0;
+    let f = (l.state.rho_0 / rho).powf(1.0 / 3.0);
+    let e = Matrix3::identity() * ((1.0 - 1.0 / (f * f)) / 2.0);
+    let mut c = ClampCounts::default();
+    let s = l.stress(&e, &Matrix3::zeros(), rho, &mut c);
+    assert!((s.trace() / 3.0 / l.pressure(rho) - 1.0).abs() < 1e-12);
+    // Simple shear on top of it: |S_xy| / p = tan 30 deg at the design shear, and friction-like
+    // (bounded) beyond it: within 25 % of that at twice the shear.
+    let r1 = handwritten::simple_shear_ratio(&l, handwritten::SHEAR_DESIGN);
+    assert!((r1 / 30f64.to_radians().tan() - 1.0).abs() < 1e-9);
+    let r2 = handwritten::simple_shear_ratio(&l, 2.0 * handwritten::SHEAR_DESIGN);
+    assert!((r2 / r1 - 1.0).abs() < 0.25, "r1 {r1} r2 {r2}");
+}
