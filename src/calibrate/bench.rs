@@ -12,11 +12,11 @@ pub fn truth_law() -> YuuUmekage {
     let a1 = l.a[0].p[0];
     let a4 = l.a[3].p[0];
     l.a = [
-        Coef::new(Family::Power, &[a1, 0.005, -1.0]),
-        Coef::new(Family::Saturating, &[0.5 * a1 / 0.005, 0.005]),
+        Coef::new(Family::Power, &[a1 * 2.5, 0.02, -0.9]),
+        Coef::new(Family::Saturating, &[0.5 * a1 / 0.02, 0.02]),
         Coef::constant(2.0),
-        Coef::new(Family::Power, &[a4, 0.005, -1.0]),
-        Coef::new(Family::Saturating, &[0.3 * a4 / 0.005, 0.005]),
+        Coef::new(Family::Power, &[a4 * 2.5, 0.02, -0.9]),
+        Coef::new(Family::Saturating, &[0.3 * a4 / 0.02, 0.02]),
         Coef::new(Family::Polynomial { degree: 1 }, &[4.0, -10.0]),
     ];
     l.b1 = 1.0;

@@ -252,6 +252,7 @@ pub struct Problem {
     pub reref: Option<Arc<RerefCtx>>,
     best: Arc<Mutex<(f64, DVector<f64>)>>,
     calls: AtomicUsize,
+    guard: std::sync::atomic::AtomicBool,
 }
 
 /// Residual value substituted for non-finite ones, so a line search backs off instead of failing.
@@ -281,6 +282,7 @@ impl Problem {
             reref: None,
             best: Arc::new(Mutex::new((f64::INFINITY, DVector::zeros(n)))),
             calls: AtomicUsize::new(0),
+            guard: std::sync::atomic::AtomicBool::new(false),
         }
     }
 
@@ -452,7 +454,7 @@ impl Operator for Problem {
     type Output = DVector<f64>;
     fn apply(&self, u: &Self::Param) -> Result<Self::Output, ArgminError> {
         let n = self.calls.fetch_add(1, Ordering::Relaxed);
-        if n > MAX_LS_EVALS {
+        if self.guard.load(Ordering::Relaxed) && n > MAX_LS_EVALS {
             return Err(argmin::core::ArgminError::ConditionViolated {
                 text: "line search exhausted".into(),
             }
@@ -515,6 +517,7 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
     let iters = std::cell::Cell::new(0u64);
     let local = |p: &Arc<Problem>, start: DVector<f64>| -> bool {
         p.calls.store(0, Ordering::Relaxed);
+        p.guard.store(solver == SolverKind::GaussNewtonLs, Ordering::Relaxed);
         let prob = ProblemRef(p.clone());
         match solver {
             SolverKind::LevenbergMarquardt => Executor::new(prob, super::lm::LevenbergMarquardt::default())

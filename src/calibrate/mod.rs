@@ -178,7 +178,13 @@ pub fn param_defs(cfg: &Config, path: &std::path::Path) -> Result<Vec<ParamDef>,
     };
     push("state.gamma", "Pa", Target::Gamma, st.gamma, true);
     push("state.rho_0", "kg/m^3", Target::Rho0, st.rho_0, false);
-    push("state.rho_max", "kg/m^3", Target::RhoMax, st.rho_max, false);
+    // Only the default form contains rho_max beyond a scale (power: gamma/w^n is one number;
+    // exponential: absent), so elsewhere it is held at its value: it still bounds the density.
+    let rho_max = match st.form {
+        crate::law::StateForm::GutfraindSavage => st.rho_max,
+        _ => ParamSpec::fixed(st.rho_max.init),
+    };
+    push("state.rho_max", "kg/m^3", Target::RhoMax, rho_max, false);
     if let Some(s) = st.shape {
         push("state.shape", st.form.shape_unit(), Target::Shape, s, false);
     }
@@ -619,7 +625,23 @@ pub fn fit_samples(
             ))
         });
         if cfg.stages.joint {
-            last = ctx.stage("joint", it, Kind::Law { comps: all }, fs, rs.clone(), jfree.clone(), &mut law, rc)?;
+            // Two starts: the staged result, and the config's initial values (with the staged
+            // state equation). A stage can end in a degenerate corner (a scale parameter at its
+            // bound) that the joint problem, seeing all data, would not choose.
+            let mut alt = initial_law(cfg, cfg_path)?;
+            alt.state = law.state;
+            alt.alpha = law.alpha;
+            let mut law_b = alt;
+            let a = ctx.stage("joint", it, Kind::Law { comps: all }, fs.clone(), rs.clone(), jfree.clone(), &mut law, rc.clone())?;
+            let b = ctx.stage("joint_from_init", it, Kind::Law { comps: all }, fs, rs.clone(), jfree.clone(), &mut law_b, rc)?;
+            last = match (a, b) {
+                // The alternative must be clearly better (both usually converge to the same optimum).
+                (Some(a), Some(b)) if b.2 < 0.5 * a.2 => {
+                    law = law_b;
+                    Some(b)
+                }
+                (a, _) => a,
+            };
             if full_n > last.as_ref().map(|l| l.0.samples.len()).unwrap_or(full_n) {
                 // Refine on every sample from the thinned optimum (few iterations).
                 let (fs, rs, index) = build(None, false);

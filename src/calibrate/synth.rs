@@ -222,3 +222,87 @@ pub fn standard_runs(rho_0: f64, rho_max: f64, per_phase: usize) -> Vec<RunSpec>
     }
     runs
 }
+
+/// A calibration config (TOML) whose families and options are those of `law`, every initial
+/// value off the law's by the factor (1 + `perturb`) (shape parameters) or (1 - `perturb`)
+/// (amplitudes), zero-family coefficients left out; `gamma_fixed` fixes gamma at the law's
+/// value (removing the gauge, so fitted values compare directly with the law's). For tests.
+pub fn config_toml(law: &YuuUmekage, samples: &str, perturb: f64, gamma_fixed: bool) -> String {
+    use crate::law::{Family, StateForm};
+    let st = &law.state;
+    let w = st.rho_max - st.rho_0;
+    let mut t = format!(
+        "[data]\nsamples = [\"{samples}\"]\nparticle_density = 2500.0\ngrain_diameter = {}\ngravity = {}\n\n",
+        law.grain_diameter, law.gravity
+    );
+    t += &format!(
+        "[options]\nstrain_norm = \"{}\"\nshear_rate = \"{}\"\nunits = \"{}\"\nstrain_sign = \"{}\"\n\n",
+        serde_json::to_value(law.options.strain_norm).unwrap().as_str().unwrap_or(""),
+        serde_json::to_value(law.options.shear_rate).unwrap().as_str().unwrap_or(""),
+        serde_json::to_value(law.options.units).unwrap().as_str().unwrap_or(""),
+        serde_json::to_value(law.options.strain_sign).unwrap().as_str().unwrap_or(""),
+    );
+    let gamma = if gamma_fixed {
+        format!("{{ init = {}, fixed = true }}", st.gamma)
+    } else {
+        format!("{{ init = {}, min = {}, max = {} }}", st.gamma * (1.0 - perturb), st.gamma * 1e-2, st.gamma * 1e2)
+    };
+    t += &format!(
+        "[state]\nform = \"{}\"\ngamma = {gamma}\nrho_0 = {{ init = {}, min = {}, max = {} }}\nrho_max = {{ init = {}, min = {}, max = {} }}\n",
+        st.form.name(),
+        st.rho_0 + 0.1 * perturb * w,
+        st.rho_0 - 0.3 * w,
+        st.rho_0 + 0.3 * w,
+        // Only the default form identifies rho_max (elsewhere the fit holds it at init).
+        if st.form == StateForm::GutfraindSavage { st.rho_max - 0.05 * perturb * w } else { st.rho_max },
+        st.rho_max - 0.2 * w,
+        st.rho_max + 0.5 * w,
+    );
+    match st.form {
+        StateForm::GutfraindSavage => {}
+        StateForm::Power => {
+            t += &format!("shape = {{ init = {}, min = 1.0, max = 6.0 }}\n", st.shape * (1.0 + perturb))
+        }
+        StateForm::Exponential => {
+            t += &format!(
+                "shape = {{ init = {}, min = {}, max = {} }}\n",
+                st.shape * (1.0 + perturb),
+                st.shape * 0.1,
+                st.shape * 10.0
+            )
+        }
+    }
+    t += "\n";
+    for (k, c) in law.a.iter().enumerate() {
+        if c.family == Family::Zero {
+            continue;
+        }
+        t += &format!("[coefficients.A{}]\nfamily = \"{}\"\n", k + 1, c.family.name());
+        if let Family::Polynomial { degree } = c.family {
+            t += &format!("degree = {degree}\n");
+        }
+        let mut ps = Vec::new();
+        for i in 0..c.family.n_params() {
+            let n = c.family.param_name(i);
+            let v = c.p[i];
+            let spec = match (c.family, i) {
+                (Family::Power, 1) | (Family::Saturating, 1) => {
+                    format!("{{ init = {}, min = 1e-5, max = 1.0 }}", v * (1.0 + perturb))
+                }
+                (Family::Power, 2) => format!("{{ init = {}, min = -4.0, max = 2.0 }}", v * (1.0 - 0.5 * perturb)),
+                _ => format!("{{ init = {} }}", if v == 0.0 { 0.1 * perturb } else { v * (1.0 - perturb) }),
+            };
+            ps.push(format!("{n} = {spec}"));
+        }
+        t += &format!("params = {{ {} }}\n\n", ps.join(", "));
+    }
+    if law.b1 != 0.0 || law.b2 != 0.0 {
+        t += &format!(
+            "[rate]\nB1 = {{ init = {}, min = 0.0, max = 100.0 }}\nB2 = {{ init = {}, min = 0.0, max = 100.0 }}\n\n",
+            (law.b1 * (1.0 - perturb)).max(0.01),
+            (law.b2 * (1.0 - perturb)).max(0.01)
+        );
+    }
+    t += "[fit]\nmultistart = 1\nplots = false\n";
+    t
+}
