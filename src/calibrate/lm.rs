@@ -78,6 +78,16 @@ where
         let a = j.transpose() * &j;
         let g = j.transpose() * &r;
         let n = x.len();
+        // First-order optimality: the largest cosine between the residual and a Jacobian
+        // column (scale free). Small steps alone are not convergence in a curved valley, where
+        // a large damping makes every accepted step tiny.
+        let cosmax = (0..n)
+            .map(|i| g[i].abs() / (a[(i, i)] * c).sqrt().max(1e-300))
+            .fold(0.0f64, f64::max);
+        if cosmax < 1e-10 || c == 0.0 {
+            self.converged = true;
+            return Ok((state.param(x).cost(c), None));
+        }
         // Marquardt scaling: damping proportional to the diagonal (floored so a zero column
         // cannot make the system singular).
         let dmax = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
@@ -120,7 +130,8 @@ where
                     self.nu = 2.0;
                     let small_f = (c - cn) <= self.ftol * c;
                     let small_x = dx.norm() <= self.xtol * (x.norm() + self.xtol);
-                    self.converged = small_f || small_x;
+                    // Trust small changes only when the step was close to Gauss-Newton.
+                    self.converged = (small_f || small_x) && self.mu < 1e-2;
                     return Ok((state.param(xn).cost(cn), None));
                 }
                 if dx.norm() <= self.xtol * (x.norm() + self.xtol) {
