@@ -33,7 +33,11 @@ fn isotropic_compression_is_measured_from_rho_0() {
         } else {
             // F = (rho_0/rho)^(1/3) I from the crossing: E = (1 - (rho/rho_0)^(2/3))/2 I.
             let want = (1.0 - (x.rho_b / rho_0).powf(2.0 / 3.0)) / 2.0;
-            assert!((e - Matrix3::identity() * want).abs().max() < 1e-12, "rho {}", x.rho_b);
+            assert!(
+                (e - Matrix3::identity() * want).abs().max() < 1e-12,
+                "rho {}",
+                x.rho_b
+            );
             above += 1;
         }
     }
@@ -80,7 +84,11 @@ fn dense_start_uses_the_isotropic_assumption_and_rotations_commute() {
     let runs = vec![RunSpec {
         name: "sshear".into(),
         rho_start: 1450.0,
-        phases: vec![Phase { l, duration: 0.1, samples: 10 }],
+        phases: vec![Phase {
+            l,
+            duration: 0.1,
+            samples: 10,
+        }],
     }];
     let s = synth::generate(&law, &runs, 0.0, 2500.0, 1);
     let (e, info) = rereference(&s, 1375.0, MissingHistory::Isotropic, &[], 1e-9).unwrap();
@@ -94,7 +102,13 @@ fn dense_start_uses_the_isotropic_assumption_and_rotations_commute() {
     }
     // Rotating the samples rotates the re-referenced strain.
     let q = *nalgebra::Rotation3::from_euler_angles(0.3, -0.5, 1.1).matrix();
-    let rs: Vec<Sample> = s.iter().map(|x| Sample { e: q * x.e * q.transpose(), ..x.clone() }).collect();
+    let rs: Vec<Sample> = s
+        .iter()
+        .map(|x| Sample {
+            e: q * x.e * q.transpose(),
+            ..x.clone()
+        })
+        .collect();
     let (er, _) = rereference(&rs, 1375.0, MissingHistory::Isotropic, &[], 1e-9).unwrap();
     for (a, b) in e.iter().zip(&er) {
         assert!((q * a.unwrap() * q.transpose() - b.unwrap()).abs().max() < 1e-12);

@@ -4,21 +4,40 @@ use grainsph::calibrate::{bench, config::Config, fit::get_param, fit_samples, sy
 use grainsph::law::{Coef, Family, StateForm, YuuUmekage};
 use std::path::Path;
 
-fn fit(law: &YuuUmekage, per_phase: usize, noise_rel: f64, perturb: f64, gamma_fixed: bool, seed: u64) -> (FitOutcome, f64) {
+fn fit(
+    law: &YuuUmekage,
+    per_phase: usize,
+    noise_rel: f64,
+    perturb: f64,
+    gamma_fixed: bool,
+    seed: u64,
+) -> (FitOutcome, f64) {
     fit_ms(law, per_phase, noise_rel, perturb, gamma_fixed, seed, 1)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn fit_ms(law: &YuuUmekage, per_phase: usize, noise_rel: f64, perturb: f64, gamma_fixed: bool, seed: u64, starts: usize) -> (FitOutcome, f64) {
+fn fit_ms(
+    law: &YuuUmekage,
+    per_phase: usize,
+    noise_rel: f64,
+    perturb: f64,
+    gamma_fixed: bool,
+    seed: u64,
+    starts: usize,
+) -> (FitOutcome, f64) {
     let runs = synth::standard_runs(law.state.rho_0, law.state.rho_max, per_phase);
     let clean = synth::generate(law, &runs, 0.0, 2500.0, seed);
-    let rms = (clean.iter().map(|s| s.s.norm_squared()).sum::<f64>() / (9 * clean.len()) as f64).sqrt();
+    let rms =
+        (clean.iter().map(|s| s.s.norm_squared()).sum::<f64>() / (9 * clean.len()) as f64).sqrt();
     let noise = noise_rel * rms;
     let samples = synth::generate(law, &runs, noise, 2500.0, seed);
     let text = synth::config_toml(law, "synthetic.csv", perturb, gamma_fixed)
         .replace("multistart = 1", &format!("multistart = {starts}"));
     let cfg = Config::parse(&text, Path::new("t.toml")).unwrap();
-    (fit_samples(&cfg, &samples, Path::new("t.toml")).unwrap(), noise)
+    (
+        fit_samples(&cfg, &samples, Path::new("t.toml")).unwrap(),
+        noise,
+    )
 }
 
 /// Compare every fitted parameter with the truth (gamma fixed, so no gauge).
@@ -43,7 +62,11 @@ fn every_family_zero_noise_recovers_coefficients_to_round_off() {
     // Parameters to 1e-6 relative (the strongest correlation |r| ~ 0.999 amplifies the
     // round-off of a ~1e-12 relative residual by the condition number, ~1e5 here).
     check_zero_noise(&o, &truth, 1e-6);
-    assert!(o.report.train.rmse_all < 1e-8 * o.report.train.rms_dem, "{}", o.report.train.rmse_all);
+    assert!(
+        o.report.train.rmse_all < 1e-8 * o.report.train.rms_dem,
+        "{}",
+        o.report.train.rmse_all
+    );
 }
 
 #[test]
@@ -98,17 +121,41 @@ fn gauge_free_gamma_leaves_the_stress_products_fixed() {
     let truth = bench::truth_law();
     let (o, _) = fit(&truth, 12, 0.0, 0.2, false, 1);
     let g = o.law.state.gamma / truth.state.gamma;
-    assert!((g - 1.0).abs() > 1e-3, "the isotropic mean stress of this law is not exactly P");
+    assert!(
+        (g - 1.0).abs() > 1e-3,
+        "the isotropic mean stress of this law is not exactly P"
+    );
     for (k, i) in [(0usize, 0usize), (1, 0), (2, 0)] {
         let got = o.law.a[k].p[i] * o.law.state.gamma;
         let want = truth.a[k].p[i] * truth.state.gamma;
-        assert!((got / want - 1.0).abs() < 1e-6, "gamma*A{}: {got} vs {want}", k + 1);
+        assert!(
+            (got / want - 1.0).abs() < 1e-6,
+            "gamma*A{}: {got} vs {want}",
+            k + 1
+        );
     }
-    for (k, i) in [(0usize, 1usize), (0, 2), (1, 1), (3, 0), (3, 1), (3, 2), (4, 0), (5, 0), (5, 1)] {
+    for (k, i) in [
+        (0usize, 1usize),
+        (0, 2),
+        (1, 1),
+        (3, 0),
+        (3, 1),
+        (3, 2),
+        (4, 0),
+        (5, 0),
+        (5, 1),
+    ] {
         let (got, want) = (o.law.a[k].p[i], truth.a[k].p[i]);
-        assert!((got / want - 1.0).abs() < 1e-6, "A{} p{i}: {got} vs {want}", k + 1);
+        assert!(
+            (got / want - 1.0).abs() < 1e-6,
+            "A{} p{i}: {got} vs {want}",
+            k + 1
+        );
     }
     assert!((o.law.state.rho_0 / truth.state.rho_0 - 1.0).abs() < 1e-9);
     let r = o.report.param("state.gamma").unwrap();
-    assert!(r.se.is_none(), "gamma is the gauge: no interval from the joint fit");
+    assert!(
+        r.se.is_none(),
+        "gamma is the gauge: no interval from the joint fit"
+    );
 }

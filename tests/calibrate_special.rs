@@ -19,8 +19,12 @@ fn iso_truth() -> YuuUmekage {
 fn data(law: &YuuUmekage, noise_rel: f64, seed: u64) -> (Vec<Sample>, f64) {
     let runs = synth::standard_runs(law.state.rho_0, law.state.rho_max, 14);
     let clean = synth::generate(law, &runs, 0.0, 2500.0, seed);
-    let rms = (clean.iter().map(|s| s.s.norm_squared()).sum::<f64>() / (9 * clean.len()) as f64).sqrt();
-    (synth::generate(law, &runs, noise_rel * rms, 2500.0, seed), noise_rel * rms)
+    let rms =
+        (clean.iter().map(|s| s.s.norm_squared()).sum::<f64>() / (9 * clean.len()) as f64).sqrt();
+    (
+        synth::generate(law, &runs, noise_rel * rms, 2500.0, seed),
+        noise_rel * rms,
+    )
 }
 
 fn run(text: &str, samples: &[Sample]) -> FitOutcome {
@@ -48,7 +52,11 @@ fn isotropic_case_round_trips_and_free_couplings_fit_to_zero() {
     let o = run(&text, &clean);
     for d in &o.params {
         let (got, want) = (get_param(&o.law, d.target), get_param(&truth, d.target));
-        assert!((got - want).abs() <= 1e-6 * want.abs().max(1e-3), "{}: {got} vs {want}", d.name);
+        assert!(
+            (got - want).abs() <= 1e-6 * want.abs().max(1e-3),
+            "{}: {got} vs {want}",
+            d.name
+        );
     }
     // Free A3, A5, A6 (constants) on noisy isotropic-case data: each consistent with zero.
     let (noisy, _) = data(&truth, 0.01, 4);
@@ -66,7 +74,10 @@ fn isotropic_case_round_trips_and_free_couplings_fit_to_zero() {
         .iter()
         .map(|n| o.free_names.iter().position(|f| f == n).unwrap())
         .collect();
-    let v = nalgebra::Vector3::from_iterator(idx.iter().map(|&i| o.report.param(&o.free_names[i]).unwrap().value));
+    let v = nalgebra::Vector3::from_iterator(
+        idx.iter()
+            .map(|&i| o.report.param(&o.free_names[i]).unwrap().value),
+    );
     let c = Matrix3::from_fn(|a, b| o.cov[(idx[a], idx[b])]);
     let chi2 = (v.transpose() * c.try_inverse().unwrap() * v)[0];
     assert!(chi2 < 16.27, "chi2 {chi2}, values {v:?}");
@@ -85,7 +96,13 @@ fn axis_permutation_leaves_the_isotropic_case_fit_unchanged() {
     let b = run(&text, &rotate(&noisy, &q));
     for (pa, pb) in a.report.parameters.iter().zip(&b.report.parameters) {
         let tol = 1e-6 * pa.value.abs().max(pa.se.unwrap_or(0.0)).max(1e-12);
-        assert!((pa.value - pb.value).abs() <= tol, "{}: {} vs {}", pa.name, pa.value, pb.value);
+        assert!(
+            (pa.value - pb.value).abs() <= tol,
+            "{}: {} vs {}",
+            pa.name,
+            pa.value,
+            pb.value
+        );
     }
 }
 
@@ -99,7 +116,11 @@ fn rigid_rotation_changes_an_isotropic_fit_by_less_than_the_noise() {
     truth.a[3] = Coef::ZERO;
     truth.b2 = truth.b1;
     let (noisy, _) = data(&truth, 0.01, 6);
-    let q = *Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 0.5)), 0.7).matrix();
+    let q = *Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 0.5)),
+        0.7,
+    )
+    .matrix();
     let text = synth::config_toml(&truth, "s.csv", 0.2, true).replace(
         "[rate]",
         "[coefficients.A4]\nfamily = \"polynomial\"\ndegree = 0\nparams = { c0 = { init = 0.5 } }\n\n[rate]",
@@ -114,7 +135,13 @@ fn rigid_rotation_changes_an_isotropic_fit_by_less_than_the_noise() {
         // error of at most sqrt(se_a^2 + se_b^2) (less, as they share the noise); allow 3.3 of
         // it, as the other interval tests do.
         let se = (pa.se.unwrap().powi(2) + pb.se.unwrap().powi(2)).sqrt();
-        assert!((pa.value - pb.value).abs() <= 3.3 * se, "{}: {} vs {} (se {se})", pa.name, pa.value, pb.value);
+        assert!(
+            (pa.value - pb.value).abs() <= 3.3 * se,
+            "{}: {} vs {} (se {se})",
+            pa.name,
+            pa.value,
+            pb.value
+        );
     }
     let a4 = b.report.param("A4.c0").unwrap();
     assert!(a4.value.abs() <= 1.7 * (a4.ci95.unwrap()[1] - a4.ci95.unwrap()[0]) / 2.0);

@@ -16,7 +16,10 @@ fn good_json() -> serde_json::Value {
 }
 
 fn parse(v: &serde_json::Value) -> Result<LawFile, LawFileError> {
-    LawFile::parse(&serde_json::to_string_pretty(v).unwrap(), Path::new("law.json"))
+    LawFile::parse(
+        &serde_json::to_string_pretty(v).unwrap(),
+        Path::new("law.json"),
+    )
 }
 
 fn err(v: &serde_json::Value) -> String {
@@ -56,10 +59,16 @@ fn missing_and_unknown_fields_are_rejected() {
     v.as_object_mut().unwrap().remove("alpha");
     assert!(err(&v).contains("alpha"));
     let mut v = good_json();
-    v["state_equation"].as_object_mut().unwrap().remove("rho_max");
+    v["state_equation"]
+        .as_object_mut()
+        .unwrap()
+        .remove("rho_max");
     assert!(err(&v).contains("rho_max"));
     let mut v = good_json();
-    v["coefficients"]["A1"]["params"].as_object_mut().unwrap().remove("e0");
+    v["coefficients"]["A1"]["params"]
+        .as_object_mut()
+        .unwrap()
+        .remove("e0");
     assert!(err(&v).contains("coefficients.A1.params.e0"));
     let mut v = good_json();
     v["surprise"] = 1.into();
@@ -75,7 +84,9 @@ fn non_finite_numbers_are_rejected() {
     let text = serde_json::to_string(&good_json())
         .unwrap()
         .replace("\"value\":200000.0", "\"value\":1e999");
-    let e = LawFile::parse(&text, Path::new("law.json")).unwrap_err().to_string();
+    let e = LawFile::parse(&text, Path::new("law.json"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("law.json"), "{e}");
 }
 
@@ -103,7 +114,10 @@ fn inconsistent_units_are_rejected() {
     let mut v = good_json();
     v["state_equation"]["gamma"]["unit"] = "kPa".into();
     let e = err(&v);
-    assert!(e.contains("state_equation.gamma") && e.contains("'Pa'"), "{e}");
+    assert!(
+        e.contains("state_equation.gamma") && e.contains("'Pa'"),
+        "{e}"
+    );
     let mut v = good_json();
     v["coefficients"]["A4"]["params"]["a"]["unit"] = "1/Pa".into(); // only with f_carries_pa
     assert!(err(&v).contains("coefficients.A4.params.a"));

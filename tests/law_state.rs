@@ -11,9 +11,21 @@ fn forms() -> Vec<StateEquation> {
     };
     vec![
         base,
-        StateEquation { form: StateForm::Power, shape: 2.5, ..base },
-        StateEquation { form: StateForm::Power, shape: 1.0, ..base },
-        StateEquation { form: StateForm::Exponential, shape: 40.0, ..base },
+        StateEquation {
+            form: StateForm::Power,
+            shape: 2.5,
+            ..base
+        },
+        StateEquation {
+            form: StateForm::Power,
+            shape: 1.0,
+            ..base
+        },
+        StateEquation {
+            form: StateForm::Exponential,
+            shape: 40.0,
+            ..base
+        },
     ]
 }
 
@@ -65,8 +77,23 @@ fn pressure_vanishes_below_rho_0_and_is_capped_below_rho_max() {
 #[test]
 fn impossible_state_equations_are_rejected() {
     let s = forms()[0];
-    assert!(StateEquation { rho_max: s.rho_0, ..s }.check().unwrap().contains("rho_max"));
-    assert!(StateEquation { gamma: -1.0, ..s }.check().unwrap().contains("stiffness"));
-    assert!(StateEquation { form: StateForm::Power, shape: 0.5, ..s }.check().is_some());
+    assert!(StateEquation {
+        rho_max: s.rho_0,
+        ..s
+    }
+    .check()
+    .unwrap()
+    .contains("rho_max"));
+    assert!(StateEquation { gamma: -1.0, ..s }
+        .check()
+        .unwrap()
+        .contains("stiffness"));
+    assert!(StateEquation {
+        form: StateForm::Power,
+        shape: 0.5,
+        ..s
+    }
+    .check()
+    .is_some());
     assert!(s.check().is_none());
 }

@@ -1,7 +1,8 @@
 //! The Yuu & Umekage law against hand evaluations of Eqs. 15-24, its symmetry, clamping, units
 //! options and derivatives.
 use grainsph::law::{
-    handwritten, ClampCounts, Coef, ConstitutiveLaw, Family, ShearRate, StrainSign, Units, Validity, YuuUmekage,
+    handwritten, ClampCounts, Coef, ConstitutiveLaw, Family, ShearRate, StrainSign, Units,
+    Validity, YuuUmekage,
 };
 use nalgebra::Matrix3;
 
@@ -48,7 +49,12 @@ fn static_stress_matches_eqs_15_to_22_by_hand() {
     let want = [sxx, syy, szz, sxy, syz, szx];
     let got = grainsph::samples::voigt(&s);
     for k in 0..6 {
-        assert!((got[k] - want[k]).abs() <= 1e-12 * sxx.abs(), "component {k}: {} vs {}", got[k], want[k]);
+        assert!(
+            (got[k] - want[k]).abs() <= 1e-12 * sxx.abs(),
+            "component {k}: {} vs {}",
+            got[k],
+            want[k]
+        );
     }
     assert_eq!(s, s.transpose(), "Eq. 21: symmetric");
     // Compressive strain gives compressive (positive) normal stress with positive A's.
@@ -61,9 +67,15 @@ fn static_stress_matches_eqs_15_to_22_by_hand() {
 fn zero_strain_gives_zero_static_stress_and_loose_material_is_stress_free() {
     let l = law();
     let mut c = ClampCounts::default();
-    assert_eq!(l.stress(&Matrix3::zeros(), &Matrix3::zeros(), 1550.0, &mut c), Matrix3::zeros());
+    assert_eq!(
+        l.stress(&Matrix3::zeros(), &Matrix3::zeros(), 1550.0, &mut c),
+        Matrix3::zeros()
+    );
     let e = sym([-0.02, -0.02, -0.02, 0.0, 0.0, 0.0]);
-    assert_eq!(l.stress(&e, &Matrix3::identity(), l.state.rho_0 - 1.0, &mut c), Matrix3::zeros());
+    assert_eq!(
+        l.stress(&e, &Matrix3::identity(), l.state.rho_0 - 1.0, &mut c),
+        Matrix3::zeros()
+    );
 }
 
 #[test]
@@ -102,7 +114,12 @@ fn isotropic_case_is_invariant_under_axis_permutation() {
     let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
     let mut c = ClampCounts::default();
     let s = l.stress(&e, &d, 1500.0, &mut c);
-    let sr = l.stress(&(q * e * q.transpose()), &(q * d * q.transpose()), 1500.0, &mut c);
+    let sr = l.stress(
+        &(q * e * q.transpose()),
+        &(q * d * q.transpose()),
+        1500.0,
+        &mut c,
+    );
     assert!((sr - q * s * q.transpose()).abs().max() <= 1e-12 * s.abs().max());
 }
 
@@ -182,7 +199,11 @@ fn analytic_derivatives_match_finite_differences() {
         p.a[k] = Coef::constant(l.a[k].eval(x) + h);
         m.a[k] = Coef::constant(l.a[k].eval(x) - h);
         let fd = (p.stress(&e, &d, 1500.0, &mut c) - m.stress(&e, &d, 1500.0, &mut c)) / (2.0 * h);
-        assert!((fd - ds[k]).abs().max() <= 1e-6 * ds[k].abs().max().max(1.0), "A{}", k + 1);
+        assert!(
+            (fd - ds[k]).abs().max() <= 1e-6 * ds[k].abs().max().max(1.0),
+            "A{}",
+            k + 1
+        );
     }
     let h = 1e-6;
     let mut p = l;

@@ -97,11 +97,16 @@ pub fn bench_fit(sizes: &[usize]) -> Result<Vec<BenchRow>, super::CalibrateError
     let mut rows = Vec::new();
     for &n in sizes {
         let base = synth::standard_runs(law.state.rho_0, law.state.rho_max, 1);
-        let per_run_unit: usize = base.iter().map(|r| r.phases.iter().map(|p| p.samples).sum::<usize>()).sum();
+        let per_run_unit: usize = base
+            .iter()
+            .map(|r| r.phases.iter().map(|p| p.samples).sum::<usize>())
+            .sum();
         let per_phase = (n / per_run_unit).max(3);
         let runs = synth::standard_runs(law.state.rho_0, law.state.rho_max, per_phase);
         let clean = synth::generate(&law, &runs, 0.0, 2500.0, 1);
-        let rms = (clean.iter().map(|s| s.s.norm_squared()).sum::<f64>() / (9 * clean.len()) as f64).sqrt();
+        let rms = (clean.iter().map(|s| s.s.norm_squared()).sum::<f64>()
+            / (9 * clean.len()) as f64)
+            .sqrt();
         let noise = 0.01 * rms;
         let samples = synth::generate(&law, &runs, noise, 2500.0, 1);
         let cfg = Config::parse(&truth_config_toml("synthetic.csv"), Path::new("bench.toml"))?;

@@ -319,12 +319,12 @@ pub struct Config {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// Could not read the file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (not a `source`: the message already includes it).
+        cause: std::io::Error,
     },
     /// TOML syntax or schema error (line and column from the parser).
     #[error("{path}: {msg}")]
@@ -369,9 +369,9 @@ impl Config {
 
     /// Read and parse a config file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Config::parse(&text, path)
     }
@@ -393,7 +393,10 @@ impl Config {
         if let Some(u) = c.params.keys().find(|n| !names.contains(n)) {
             return Err(bad(
                 format!("{key}.params.{u}"),
-                format!("unknown parameter for family '{}' (known: {names:?})", fam.name()),
+                format!(
+                    "unknown parameter for family '{}' (known: {names:?})",
+                    fam.name()
+                ),
             ));
         }
         let specs = names
@@ -426,7 +429,10 @@ impl Config {
             .keys()
             .find(|k| !["A1", "A2", "A3", "A4", "A5", "A6"].contains(&k.as_str()))
         {
-            return Err(bad("coefficients", format!("unknown coefficient '{k}' (A1..A6)")));
+            return Err(bad(
+                "coefficients",
+                format!("unknown coefficient '{k}' (A1..A6)"),
+            ));
         }
         for k in 0..6 {
             let (_, specs) = self.coef(k, path)?;
@@ -435,7 +441,11 @@ impl Config {
             }
         }
         let st = &self.state;
-        for (k, s) in [("state.gamma", &st.gamma), ("state.rho_0", &st.rho_0), ("state.rho_max", &st.rho_max)] {
+        for (k, s) in [
+            ("state.gamma", &st.gamma),
+            ("state.rho_0", &st.rho_0),
+            ("state.rho_max", &st.rho_max),
+        ] {
             check_spec(s).map_err(|m| bad(k, m))?;
         }
         match (st.form.has_shape(), &st.shape) {
@@ -446,7 +456,10 @@ impl Config {
                 ))
             }
             (false, Some(_)) => {
-                return Err(bad("state.shape", "gutfraind_savage has no shape parameter".into()))
+                return Err(bad(
+                    "state.shape",
+                    "gutfraind_savage has no shape parameter".into(),
+                ))
             }
             (_, Some(s)) => check_spec(s).map_err(|m| bad("state.shape", m))?,
             _ => {}
@@ -454,7 +467,10 @@ impl Config {
         if st.rho_max.init <= st.rho_0.init {
             return Err(bad(
                 "state.rho_max",
-                format!("init {} must exceed rho_0 init {}", st.rho_max.init, st.rho_0.init),
+                format!(
+                    "init {} must exceed rho_0 init {}",
+                    st.rho_max.init, st.rho_0.init
+                ),
             ));
         }
         if let Some(r) = &self.rate {

@@ -502,7 +502,10 @@ pub struct Solved {
 }
 
 fn best_of(p: &Problem) -> (f64, DVector<f64>) {
-    p.best.lock().map(|b| b.clone()).unwrap_or((f64::INFINITY, DVector::zeros(0)))
+    p.best
+        .lock()
+        .map(|b| b.clone())
+        .unwrap_or((f64::INFINITY, DVector::zeros(0)))
 }
 
 /// Minimise |r|^2 from u0: Levenberg-Marquardt (an argmin solver, [`super::lm`]); if it fails
@@ -517,16 +520,22 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
     let iters = std::cell::Cell::new(0u64);
     let local = |p: &Arc<Problem>, start: DVector<f64>| -> bool {
         p.calls.store(0, Ordering::Relaxed);
-        p.guard.store(solver == SolverKind::GaussNewtonLs, Ordering::Relaxed);
+        p.guard
+            .store(solver == SolverKind::GaussNewtonLs, Ordering::Relaxed);
         let prob = ProblemRef(p.clone());
         match solver {
-            SolverKind::LevenbergMarquardt => Executor::new(prob, super::lm::LevenbergMarquardt::default())
-                .configure(|s| s.param(start).max_iters(max_iters))
-                .run()
-                .map(|r| iters.set(iters.get() + r.state().get_iter()))
-                .is_ok(),
+            SolverKind::LevenbergMarquardt => {
+                Executor::new(prob, super::lm::LevenbergMarquardt::default())
+                    .configure(|s| s.param(start).max_iters(max_iters))
+                    .run()
+                    .map(|r| iters.set(iters.get() + r.state().get_iter()))
+                    .is_ok()
+            }
             SolverKind::GaussNewtonLs => {
-                let Ok(ls) = BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).expect("valid c")).rho(0.5) else {
+                let Ok(ls) =
+                    BacktrackingLineSearch::new(ArmijoCondition::new(1e-4).expect("valid c"))
+                        .rho(0.5)
+                else {
                     return false;
                 };
                 let tol = (1e-14 * start.len() as f64).max(1e-300);
@@ -663,8 +672,15 @@ pub fn covariance(j: &DMatrix<f64>, cost: f64) -> (DMatrix<f64>, f64, DVector<f6
         .eigenvalues
         .iter()
         .enumerate()
-        .fold((0, f64::INFINITY), |a, (k, &v)| if v < a.1 { (k, v) } else { a });
-    let rcond = if lmax > 0.0 { (lmin.max(0.0) / lmax).sqrt() } else { 0.0 };
+        .fold(
+            (0, f64::INFINITY),
+            |a, (k, &v)| if v < a.1 { (k, v) } else { a },
+        );
+    let rcond = if lmax > 0.0 {
+        (lmin.max(0.0) / lmax).sqrt()
+    } else {
+        0.0
+    };
     let null = eig.eigenvectors.column(kmin).into_owned();
     let mut inv = DMatrix::zeros(n, n);
     for k in 0..n {

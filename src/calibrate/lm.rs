@@ -125,7 +125,11 @@ where
                 let pred = -(dx.dot(&g) * 2.0 + (&j * &dx).norm_squared());
                 let pred = -pred;
                 if cn.is_finite() && cn < c {
-                    let rho = if pred.abs() > 0.0 { (c - cn) / pred.abs() } else { 1.0 };
+                    let rho = if pred.abs() > 0.0 {
+                        (c - cn) / pred.abs()
+                    } else {
+                        1.0
+                    };
                     self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                     self.nu = 2.0;
                     let small_f = (c - cn) <= self.ftol * c;
@@ -150,7 +154,10 @@ where
         }
     }
 
-    fn terminate(&mut self, _state: &IterState<DVector<f64>, (), (), (), (), f64>) -> TerminationStatus {
+    fn terminate(
+        &mut self,
+        _state: &IterState<DVector<f64>, (), (), (), (), f64>,
+    ) -> TerminationStatus {
         if self.converged {
             TerminationStatus::Terminated(TerminationReason::SolverConverged)
         } else {

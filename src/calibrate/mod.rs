@@ -49,12 +49,12 @@ pub enum CalibrateError {
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
     /// File I/O.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (not a `source`: the message already includes it).
+        cause: std::io::Error,
     },
     /// A sample has a non-finite value.
     #[error("run '{run}', step {step}: field '{field}' is not finite ({value})")]
@@ -345,7 +345,8 @@ impl Ctx<'_> {
         if samples.is_empty() {
             // Parameters stay at their initial values; the joint stage or the excitation check
             // later reports whether anything else identifies them.
-            self.reports.push(skip("no runs match this stage's patterns".into()));
+            self.reports
+                .push(skip("no runs match this stage's patterns".into()));
             return Ok(None);
         }
         let arc = Arc::new(samples);
@@ -426,7 +427,10 @@ pub fn held_out_runs(cfg: &Config, runs: &BTreeSet<String>) -> BTreeSet<String> 
         .cloned()
         .collect();
     for fam in &cfg.data.held_out_auto {
-        let members: Vec<&String> = runs.iter().filter(|r| r.starts_with(fam.as_str())).collect();
+        let members: Vec<&String> = runs
+            .iter()
+            .filter(|r| r.starts_with(fam.as_str()))
+            .collect();
         if members.len() >= 3 {
             h.insert(members[members.len() / 2].clone());
         }
@@ -449,7 +453,11 @@ pub fn fit_samples(
     let mut law = initial_law(cfg, cfg_path)?;
     let run_set: BTreeSet<String> = samples.iter().map(|s| s.run.clone()).collect();
     let runs: Vec<String> = run_set.iter().cloned().collect();
-    let run_idx: BTreeMap<&str, usize> = runs.iter().enumerate().map(|(i, r)| (r.as_str(), i)).collect();
+    let run_idx: BTreeMap<&str, usize> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, r)| (r.as_str(), i))
+        .collect();
     let held = held_out_runs(cfg, &run_set);
     let held_out: Vec<bool> = samples.iter().map(|s| held.contains(&s.run)).collect();
     let train_idx: Vec<usize> = (0..samples.len()).filter(|&i| !held_out[i]).collect();
@@ -459,7 +467,10 @@ pub fn fit_samples(
     let scale = cfg.fit.stress_scale.unwrap_or_else(|| {
         let mut s2 = 0.0;
         for &i in &train_idx {
-            s2 += crate::samples::voigt(&samples[i].s).iter().map(|v| v * v).sum::<f64>();
+            s2 += crate::samples::voigt(&samples[i].s)
+                .iter()
+                .map(|v| v * v)
+                .sum::<f64>();
         }
         (s2 / (6 * train_idx.len()) as f64).sqrt().max(1e-12)
     });
@@ -485,7 +496,12 @@ pub fn fit_samples(
             .map(|(i, _)| i)
             .collect()
     };
-    let is_state = |t: Target| matches!(t, Target::Gamma | Target::Rho0 | Target::RhoMax | Target::Shape);
+    let is_state = |t: Target| {
+        matches!(
+            t,
+            Target::Gamma | Target::Rho0 | Target::RhoMax | Target::Shape
+        )
+    };
     let stage_runs = |pats: &[String]| -> Vec<String> {
         runs.iter()
             .filter(|r| !held.contains(*r) && config::matches_any(pats, r))
@@ -511,7 +527,16 @@ pub fn fit_samples(
                 }
             })
             .collect();
-        ctx.stage("state", 0, Kind::State, fs, sr, free_of(&is_state), &mut law, None)?;
+        ctx.stage(
+            "state",
+            0,
+            Kind::State,
+            fs,
+            sr,
+            free_of(&is_state),
+            &mut law,
+            None,
+        )?;
     }
 
     let all_samples = Arc::new(samples.to_vec());
@@ -536,37 +561,42 @@ pub fn fit_samples(
         // Samples of a stage: its runs' training samples with a strain reference, thinned to at
         // most `fit.subsample` (every k-th, so each run keeps its whole strain range) when
         // `thin`; the final joint refinement always uses every sample.
-        let build = |pats: Option<&[String]>, thin: bool| -> (Vec<FitSample>, Vec<String>, Vec<usize>) {
-            let rs: Vec<String> = match pats {
-                Some(p) => stage_runs(p),
-                None => runs.iter().filter(|r| !held.contains(*r)).cloned().collect(),
+        let build =
+            |pats: Option<&[String]>, thin: bool| -> (Vec<FitSample>, Vec<String>, Vec<usize>) {
+                let rs: Vec<String> = match pats {
+                    Some(p) => stage_runs(p),
+                    None => runs
+                        .iter()
+                        .filter(|r| !held.contains(*r))
+                        .cloned()
+                        .collect(),
+                };
+                let mut index: Vec<usize> = train_idx
+                    .iter()
+                    .copied()
+                    .filter(|&i| rs.contains(&samples[i].run) && e_ref[i].is_some())
+                    .collect();
+                let cap = cfg.fit.subsample;
+                if thin && cap > 0 && index.len() > cap {
+                    let k = index.len().div_ceil(cap);
+                    index = index.into_iter().step_by(k).collect();
+                }
+                let v = index
+                    .iter()
+                    .map(|&i| {
+                        let s = &samples[i];
+                        FitSample {
+                            e: e_ref[i].unwrap_or_default(),
+                            d: s.d,
+                            rho: s.rho_b,
+                            s: s.s,
+                            w: run_weight(&s.run),
+                            run: run_idx[s.run.as_str()],
+                        }
+                    })
+                    .collect();
+                (v, rs, index)
             };
-            let mut index: Vec<usize> = train_idx
-                .iter()
-                .copied()
-                .filter(|&i| rs.contains(&samples[i].run) && e_ref[i].is_some())
-                .collect();
-            let cap = cfg.fit.subsample;
-            if thin && cap > 0 && index.len() > cap {
-                let k = index.len().div_ceil(cap);
-                index = index.into_iter().step_by(k).collect();
-            }
-            let v = index
-                .iter()
-                .map(|&i| {
-                    let s = &samples[i];
-                    FitSample {
-                        e: e_ref[i].unwrap_or_default(),
-                        d: s.d,
-                        rho: s.rho_b,
-                        s: s.s,
-                        w: run_weight(&s.run),
-                        run: run_idx[s.run.as_str()],
-                    }
-                })
-                .collect();
-            (v, rs, index)
-        };
         if it == 0 || !cfg.stages.joint {
             let (fs, rs, _) = build(Some(&cfg.stages.normal), true);
             ctx.stage(
@@ -612,9 +642,7 @@ pub fn fit_samples(
         }
         // Joint (or, without it, an evaluation-only problem over the same parameters for the
         // statistics): every free parameter except gamma, the gauge.
-        let jfree = free_of(&|t| {
-            !matches!(t, Target::Gamma) && (joint_state || !is_state(t))
-        });
+        let jfree = free_of(&|t| !matches!(t, Target::Gamma) && (joint_state || !is_state(t)));
         let rho0_free = jfree.iter().any(|&i| defs[i].target == Target::Rho0);
         let rc = rho0_free.then(|| {
             Arc::new(fit::RerefCtx::new(
@@ -632,8 +660,26 @@ pub fn fit_samples(
             alt.state = law.state;
             alt.alpha = law.alpha;
             let mut law_b = alt;
-            let a = ctx.stage("joint", it, Kind::Law { comps: all }, fs.clone(), rs.clone(), jfree.clone(), &mut law, rc.clone())?;
-            let b = ctx.stage("joint_from_init", it, Kind::Law { comps: all }, fs, rs.clone(), jfree.clone(), &mut law_b, rc)?;
+            let a = ctx.stage(
+                "joint",
+                it,
+                Kind::Law { comps: all },
+                fs.clone(),
+                rs.clone(),
+                jfree.clone(),
+                &mut law,
+                rc.clone(),
+            )?;
+            let b = ctx.stage(
+                "joint_from_init",
+                it,
+                Kind::Law { comps: all },
+                fs,
+                rs.clone(),
+                jfree.clone(),
+                &mut law_b,
+                rc,
+            )?;
             last = match (a, b) {
                 // The alternative must be clearly better (both usually converge to the same optimum).
                 (Some(a), Some(b)) if b.2 < 0.5 * a.2 => {
@@ -655,7 +701,16 @@ pub fn fit_samples(
                 });
                 let ms = ctx.multistart;
                 ctx.multistart = 1;
-                last = ctx.stage("joint_full", it, Kind::Law { comps: all }, fs, rs, jfree, &mut law, rc)?;
+                last = ctx.stage(
+                    "joint_full",
+                    it,
+                    Kind::Law { comps: all },
+                    fs,
+                    rs,
+                    jfree,
+                    &mut law,
+                    rc,
+                )?;
                 ctx.multistart = ms;
             }
         } else {
@@ -663,7 +718,14 @@ pub fn fit_samples(
                 .iter()
                 .map(|&i| (defs[i].target, Transform::of(&defs[i].spec)))
                 .collect();
-            let p = Problem::new(Arc::new(fs), law, tr, Kind::Law { comps: all }, [cfg.fit.weight_normal, cfg.fit.weight_shear], scale);
+            let p = Problem::new(
+                Arc::new(fs),
+                law,
+                tr,
+                Kind::Law { comps: all },
+                [cfg.fit.weight_normal, cfg.fit.weight_shear],
+                scale,
+            );
             let u = p.u_of(&law);
             let c = p.residuals(&u).norm_squared();
             last = Some((p, u, c));
@@ -696,7 +758,12 @@ pub fn fit_samples(
             let names: Vec<String> = p
                 .free
                 .iter()
-                .map(|(t, _)| defs.iter().find(|d| d.target == *t).map(|d| d.name.clone()).unwrap_or_default())
+                .map(|(t, _)| {
+                    defs.iter()
+                        .find(|d| d.target == *t)
+                        .map(|d| d.name.clone())
+                        .unwrap_or_default()
+                })
                 .collect();
             let mut order: Vec<usize> = (0..null.len()).collect();
             order.sort_by(|&a, &b| null[b].abs().total_cmp(&null[a].abs()));
@@ -777,7 +844,9 @@ pub fn fit_samples(
         rho0_hist,
         warnings,
         scale,
-        last.as_ref().map(|l| (l.0.n_residuals(), l.2)).unwrap_or((0, 0.0)),
+        last.as_ref()
+            .map(|l| (l.0.n_residuals(), l.2))
+            .unwrap_or((0, 0.0)),
         t_start.elapsed().as_secs_f64(),
     );
     let _ = Family::Zero;
@@ -800,9 +869,9 @@ pub fn run_fit(
     out: &std::path::Path,
     plots: Option<bool>,
 ) -> Result<String, CalibrateError> {
-    let text = std::fs::read_to_string(config_path).map_err(|source| CalibrateError::Io {
+    let text = std::fs::read_to_string(config_path).map_err(|cause| CalibrateError::Io {
         path: config_path.to_path_buf(),
-        source,
+        cause,
     })?;
     let cfg = Config::parse(&text, config_path)?;
     let base = config_path.parent().unwrap_or(std::path::Path::new("."));
@@ -811,9 +880,9 @@ pub fn run_fit(
     for f in &cfg.data.samples {
         let p = base.join(f);
         samples.extend(crate::samples::read_csv_file(&p)?);
-        let h = crate::law::file::sha256_file(&p).map_err(|source| CalibrateError::Io {
+        let h = crate::law::file::sha256_file(&p).map_err(|cause| CalibrateError::Io {
             path: p.clone(),
-            source,
+            cause,
         })?;
         hashes.push(crate::law::file::FileHash {
             path: f.display().to_string(),
@@ -842,20 +911,24 @@ pub fn run_fit(
     let stem = out.with_extension("");
     let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));
     let js = serde_json::to_string_pretty(&outcome.report).unwrap_or_default();
-    std::fs::write(&rep_path, js + "\n").map_err(|source| CalibrateError::Io {
+    std::fs::write(&rep_path, js + "\n").map_err(|cause| CalibrateError::Io {
         path: rep_path.clone(),
-        source,
+        cause,
     })?;
     let mut msg = outcome.report.text_summary();
     if plots.unwrap_or(cfg.fit.plots) {
         let dir = PathBuf::from(format!("{}-plots", stem.display()));
-        std::fs::create_dir_all(&dir).map_err(|source| CalibrateError::Io {
+        std::fs::create_dir_all(&dir).map_err(|cause| CalibrateError::Io {
             path: dir.clone(),
-            source,
+            cause,
         })?;
         let n = report::plots(&outcome, &samples, &dir)?;
         msg.push_str(&format!("\n{n} plots in {}", dir.display()));
     }
-    msg.push_str(&format!("\nlaw: {}\nreport: {}", out.display(), rep_path.display()));
+    msg.push_str(&format!(
+        "\nlaw: {}\nreport: {}",
+        out.display(),
+        rep_path.display()
+    ));
     Ok(msg)
 }

@@ -31,17 +31,22 @@ pub fn predict_samples(
 
 /// Read `law_path` and `samples_path`, write `out` with the samples' columns plus
 /// `S_xx_pred .. S_zx_pred`. Returns a summary line.
-pub fn run_predict(law_path: &Path, samples_path: &Path, out: &Path) -> Result<String, CalibrateError> {
+pub fn run_predict(
+    law_path: &Path,
+    samples_path: &Path,
+    out: &Path,
+) -> Result<String, CalibrateError> {
     let law = LawFile::load_law(law_path)?;
     let samples = crate::samples::read_csv_file(samples_path)?;
     let (pred, cl) = predict_samples(&law, &samples)?;
     let io = |e: std::io::Error| CalibrateError::Io {
         path: out.to_path_buf(),
-        source: e,
+        cause: e,
     };
     // Write through the samples writer, then append the prediction columns in CSV order.
     let mut buf = Vec::new();
-    crate::samples::write_csv(&mut buf, &samples).map_err(|e| io(std::io::Error::other(e.to_string())))?;
+    crate::samples::write_csv(&mut buf, &samples)
+        .map_err(|e| io(std::io::Error::other(e.to_string())))?;
     let text = String::from_utf8_lossy(&buf);
     let mut o = String::with_capacity(text.len() * 2);
     for (k, line) in text.lines().enumerate() {

@@ -127,7 +127,11 @@ fn stats(pairs: &[(Matrix3<f64>, Matrix3<f64>)]) -> ComponentStats {
 }
 
 /// Law prediction for each sample with a strain reference.
-pub fn predictions(law: &YuuUmekage, samples: &[Sample], e_ref: &[Option<Matrix3<f64>>]) -> Vec<Option<Matrix3<f64>>> {
+pub fn predictions(
+    law: &YuuUmekage,
+    samples: &[Sample],
+    e_ref: &[Option<Matrix3<f64>>],
+) -> Vec<Option<Matrix3<f64>>> {
     let l = law.unbounded();
     samples
         .iter()
@@ -196,7 +200,11 @@ pub fn build(
     let (mut tr, mut ho) = (Vec::new(), Vec::new());
     for (i, s) in samples.iter().enumerate() {
         if let Some(p) = pred[i] {
-            by_run.entry(&s.run).or_insert((held_out[i], vec![])).1.push((s.s, p));
+            by_run
+                .entry(&s.run)
+                .or_insert((held_out[i], vec![]))
+                .1
+                .push((s.s, p));
             if held_out[i] {
                 ho.push((s.s, p));
             } else {
@@ -283,8 +291,21 @@ impl FitReport {
             let ci = p
                 .ci95
                 .map(|c| format!(" [{:.5e}, {:.5e}]", c[0], c[1]))
-                .unwrap_or_else(|| if p.fixed { " (fixed)".into() } else { " (gauge/not refined)".into() });
-            out.push_str(&format!("\n  {:<14} {:>13.6e} {}{}{}", p.name, p.value, p.unit, ci, if p.at_bound { " AT BOUND" } else { "" }));
+                .unwrap_or_else(|| {
+                    if p.fixed {
+                        " (fixed)".into()
+                    } else {
+                        " (gauge/not refined)".into()
+                    }
+                });
+            out.push_str(&format!(
+                "\n  {:<14} {:>13.6e} {}{}{}",
+                p.name,
+                p.value,
+                p.unit,
+                ci,
+                if p.at_bound { " AT BOUND" } else { "" }
+            ));
         }
         for (a, b, r) in &self.correlated_pairs {
             out.push_str(&format!("\n  correlated: {a} ~ {b}: r = {r:.3}"));
@@ -316,7 +337,12 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
             .map(|&i| samples[i].s.abs().max())
             .fold(0.0f64, f64::max);
         for (c, (a, b)) in VOIGT_PAIRS.iter().enumerate() {
-            let rms = (idx.iter().map(|&i| samples[i].s[(*a, *b)].powi(2)).sum::<f64>() / idx.len() as f64).sqrt();
+            let rms = (idx
+                .iter()
+                .map(|&i| samples[i].s[(*a, *b)].powi(2))
+                .sum::<f64>()
+                / idx.len() as f64)
+                .sqrt();
             if rms < 0.02 * smax {
                 continue;
             }
@@ -343,7 +369,10 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
         let held = idx.first().map(|&i| o.held_out[i]).unwrap_or(false);
         line_plot(
             &dir.join(format!("run_{run}.png")),
-            &format!("{run}{}: DEM vs fitted stress", if held { " (held out)" } else { "" }),
+            &format!(
+                "{run}{}: DEM vs fitted stress",
+                if held { " (held out)" } else { "" }
+            ),
             "|E| (from last crossing of rho_0)",
             "stress, kPa (compression positive)",
             &series,
@@ -355,8 +384,10 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
     for (i, s) in samples.iter().enumerate() {
         if let (Some(e), Some(p)) = (o.e_ref[i], pred[i]) {
             let r = p - s.s;
-            let rn = (r[(0, 0)].powi(2) + r[(1, 1)].powi(2) + r[(2, 2)].powi(2)).sqrt() / 3f64.sqrt();
-            let rs = (r[(0, 1)].powi(2) + r[(1, 2)].powi(2) + r[(2, 0)].powi(2)).sqrt() / 3f64.sqrt();
+            let rn =
+                (r[(0, 0)].powi(2) + r[(1, 1)].powi(2) + r[(2, 2)].powi(2)).sqrt() / 3f64.sqrt();
+            let rs =
+                (r[(0, 1)].powi(2) + r[(1, 2)].powi(2) + r[(2, 0)].powi(2)).sqrt() / 3f64.sqrt();
             let sgn = |v: f64| if v < 0.0 { -1.0 } else { 1.0 };
             res[0].push((
                 law.strain_norm(&e),
@@ -367,9 +398,13 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
             ));
         }
     }
-    for (k, (name, label)) in [("strain", "|E|"), ("density", "rho_b, kg/m^3"), ("rate", "|D|, 1/s")]
-        .iter()
-        .enumerate()
+    for (k, (name, label)) in [
+        ("strain", "|E|"),
+        ("density", "rho_b, kg/m^3"),
+        ("rate", "|D|, 1/s"),
+    ]
+    .iter()
+    .enumerate()
     {
         let pick = |t: &(f64, f64, f64, f64, f64)| match k {
             0 => t.0,
@@ -407,7 +442,11 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
         }
         let idx: Vec<Option<usize>> = (0..c.family.n_params())
             .map(|i| {
-                let name = o.params.iter().find(|d| d.target == Target::Coef(k, i)).map(|d| d.name.clone());
+                let name = o
+                    .params
+                    .iter()
+                    .find(|d| d.target == Target::Coef(k, i))
+                    .map(|d| d.name.clone());
                 name.and_then(|n| o.free_names.iter().position(|f| *f == n))
             })
             .collect();
@@ -435,9 +474,21 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
             "|E|",
             &format!("A{}", k + 1),
             &[
-                Series { label: "fit", points: &mid, markers: false },
-                Series { label: "lower 95 %", points: &lo, markers: false },
-                Series { label: "upper 95 %", points: &hi, markers: false },
+                Series {
+                    label: "fit",
+                    points: &mid,
+                    markers: false,
+                },
+                Series {
+                    label: "lower 95 %",
+                    points: &lo,
+                    markers: false,
+                },
+                Series {
+                    label: "upper 95 %",
+                    points: &hi,
+                    markers: false,
+                },
             ],
         )?;
         count += 1;

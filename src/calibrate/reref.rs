@@ -46,7 +46,9 @@ pub struct HistoryInfo {
 #[derive(Debug, thiserror::Error)]
 pub enum RerefError {
     /// I - 2E is not positive definite: E is not an Almansi strain of any deformation.
-    #[error("run '{run}', step {step}: E is not an Almansi strain (I - 2E has eigenvalue {eig} <= 0)")]
+    #[error(
+        "run '{run}', step {step}: E is not an Almansi strain (I - 2E has eigenvalue {eig} <= 0)"
+    )]
     NotAlmansi {
         /// Run.
         run: String,
@@ -243,10 +245,17 @@ pub fn prepare(
 
 impl Prepared {
     /// Re-referenced strains at `rho_0`.
-    pub fn apply(&self, rho_0: f64, missing: MissingHistory) -> (Vec<Option<Matrix3<f64>>>, Vec<HistoryInfo>) {
+    pub fn apply(
+        &self,
+        rho_0: f64,
+        missing: MissingHistory,
+    ) -> (Vec<Option<Matrix3<f64>>>, Vec<HistoryInfo>) {
         use rayon::prelude::*;
-        let per: Vec<(Vec<(usize, Option<Matrix3<f64>>)>, HistoryInfo)> =
-            self.histories.par_iter().map(|h| h.apply(rho_0, missing)).collect();
+        let per: Vec<(Vec<(usize, Option<Matrix3<f64>>)>, HistoryInfo)> = self
+            .histories
+            .par_iter()
+            .map(|h| h.apply(rho_0, missing))
+            .collect();
         let mut out = vec![None; self.n];
         let mut infos = Vec::new();
         for (v, info) in per {
@@ -260,10 +269,15 @@ impl Prepared {
 }
 
 impl PreparedHistory {
-    fn apply(&self, rho_0: f64, missing: MissingHistory) -> (Vec<(usize, Option<Matrix3<f64>>)>, HistoryInfo) {
+    fn apply(
+        &self,
+        rho_0: f64,
+        missing: MissingHistory,
+    ) -> (Vec<(usize, Option<Matrix3<f64>>)>, HistoryInfo) {
         let rho_ref = self.rho_ref;
         // The reference state (E = 0) is a virtual first point of the history.
-        let mut prev: (Matrix3<f64>, Matrix3<f64>, f64) = (Matrix3::identity(), Matrix3::identity(), rho_ref);
+        let mut prev: (Matrix3<f64>, Matrix3<f64>, f64) =
+            (Matrix3::identity(), Matrix3::identity(), rho_ref);
         let mut crossing: Option<Matrix3<f64>> = None;
         let mut crossings = 0usize;
         let mut below = rho_ref <= rho_0;

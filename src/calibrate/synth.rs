@@ -208,7 +208,12 @@ pub fn standard_runs(rho_0: f64, rho_max: f64, per_phase: usize) -> Vec<RunSpec>
         lu[(1, 2)] = *rate;
         lu[(1, 0)] = -0.7 * rate;
         let strain = 0.05;
-        for (name, l) in [("shear", lp), ("sshear", ls), ("tshear", lt), ("tshear2", lu)] {
+        for (name, l) in [
+            ("shear", lp),
+            ("sshear", ls),
+            ("tshear", lt),
+            ("tshear2", lu),
+        ] {
             runs.push(RunSpec {
                 name: format!("{name}_{k}"),
                 rho_start: rho,
@@ -245,7 +250,12 @@ pub fn config_toml(law: &YuuUmekage, samples: &str, perturb: f64, gamma_fixed: b
     let gamma = if gamma_fixed {
         format!("{{ init = {}, fixed = true }}", st.gamma)
     } else {
-        format!("{{ init = {}, min = {}, max = {} }}", st.gamma * (1.0 - perturb), st.gamma * 1e-2, st.gamma * 1e2)
+        format!(
+            "{{ init = {}, min = {}, max = {} }}",
+            st.gamma * (1.0 - perturb),
+            st.gamma * 1e-2,
+            st.gamma * 1e2
+        )
     };
     t += &format!(
         "[state]\nform = \"{}\"\ngamma = {gamma}\nrho_0 = {{ init = {}, min = {}, max = {} }}\nrho_max = {{ init = {}, min = {}, max = {} }}\n",
@@ -261,7 +271,10 @@ pub fn config_toml(law: &YuuUmekage, samples: &str, perturb: f64, gamma_fixed: b
     match st.form {
         StateForm::GutfraindSavage => {}
         StateForm::Power => {
-            t += &format!("shape = {{ init = {}, min = 1.0, max = 6.0 }}\n", st.shape * (1.0 + perturb))
+            t += &format!(
+                "shape = {{ init = {}, min = 1.0, max = 6.0 }}\n",
+                st.shape * (1.0 + perturb)
+            )
         }
         StateForm::Exponential => {
             t += &format!(
@@ -277,7 +290,11 @@ pub fn config_toml(law: &YuuUmekage, samples: &str, perturb: f64, gamma_fixed: b
         if c.family == Family::Zero {
             continue;
         }
-        t += &format!("[coefficients.A{}]\nfamily = \"{}\"\n", k + 1, c.family.name());
+        t += &format!(
+            "[coefficients.A{}]\nfamily = \"{}\"\n",
+            k + 1,
+            c.family.name()
+        );
         if let Family::Polynomial { degree } = c.family {
             t += &format!("degree = {degree}\n");
         }
@@ -287,10 +304,23 @@ pub fn config_toml(law: &YuuUmekage, samples: &str, perturb: f64, gamma_fixed: b
             let v = c.p[i];
             let spec = match (c.family, i) {
                 (Family::Power, 1) | (Family::Saturating, 1) => {
-                    format!("{{ init = {}, min = 1e-5, max = 1.0 }}", v * (1.0 + perturb))
+                    format!(
+                        "{{ init = {}, min = 1e-5, max = 1.0 }}",
+                        v * (1.0 + perturb)
+                    )
                 }
-                (Family::Power, 2) => format!("{{ init = {}, min = -4.0, max = 2.0 }}", v * (1.0 - 0.5 * perturb)),
-                _ => format!("{{ init = {} }}", if v == 0.0 { 0.1 * perturb } else { v * (1.0 - perturb) }),
+                (Family::Power, 2) => format!(
+                    "{{ init = {}, min = -4.0, max = 2.0 }}",
+                    v * (1.0 - 0.5 * perturb)
+                ),
+                _ => format!(
+                    "{{ init = {} }}",
+                    if v == 0.0 {
+                        0.1 * perturb
+                    } else {
+                        v * (1.0 - perturb)
+                    }
+                ),
             };
             ps.push(format!("{n} = {spec}"));
         }

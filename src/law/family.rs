@@ -102,7 +102,9 @@ impl Family {
     /// Parameter constraints a law file must satisfy: `Some(msg)` if `p[i]` is impossible.
     pub fn check_param(&self, i: usize, v: f64) -> Option<&'static str> {
         match (self, i) {
-            (Family::Power, 1) if v <= 0.0 => Some("e0 must be > 0 (A would be singular at |E| = 0)"),
+            (Family::Power, 1) if v <= 0.0 => {
+                Some("e0 must be > 0 (A would be singular at |E| = 0)")
+            }
             (Family::Saturating, 1) if v <= 0.0 => Some("e_c must be > 0"),
             _ => None,
         }

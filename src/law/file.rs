@@ -140,12 +140,12 @@ pub struct LawFile {
 #[derive(Debug, thiserror::Error)]
 pub enum LawFileError {
     /// Could not read or write the file.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (not a `source`: the message already includes it).
+        cause: std::io::Error,
     },
     /// Malformed JSON, a missing or unknown field, or a wrong type (serde names the field).
     #[error("{path}: line {line}, column {column}: {msg}")]
@@ -160,7 +160,9 @@ pub enum LawFileError {
         msg: String,
     },
     /// Unknown or missing schema version.
-    #[error("{path}: schema_version {found}: this build reads schema_version {SCHEMA_VERSION} only")]
+    #[error(
+        "{path}: schema_version {found}: this build reads schema_version {SCHEMA_VERSION} only"
+    )]
     Version {
         /// File.
         path: PathBuf,
@@ -289,9 +291,9 @@ impl LawFile {
 
     /// Read and check a law file.
     pub fn load(path: &Path) -> Result<LawFile, LawFileError> {
-        let text = std::fs::read_to_string(path).map_err(|source| LawFileError::Io {
+        let text = std::fs::read_to_string(path).map_err(|cause| LawFileError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         LawFile::parse(&text, path)
     }
@@ -308,9 +310,9 @@ impl LawFile {
             field: "<all>".into(),
             msg: e.to_string(),
         })?;
-        std::fs::write(path, text + "\n").map_err(|source| LawFileError::Io {
+        std::fs::write(path, text + "\n").map_err(|cause| LawFileError::Io {
             path: path.to_path_buf(),
-            source,
+            cause,
         })
     }
 
@@ -394,7 +396,10 @@ impl LawFile {
                     .collect();
                 return Err(bad(
                     &format!("coefficients.{name}.params"),
-                    format!("unknown parameters {extra:?} for family '{}'", family.name()),
+                    format!(
+                        "unknown parameters {extra:?} for family '{}'",
+                        family.name()
+                    ),
                 ));
             }
             *ak = Coef::new(family, &p);

@@ -73,6 +73,8 @@ pub fn simple_shear_ratio(law: &YuuUmekage, g: f64) -> f64 {
     let fi = f.try_inverse().unwrap_or_else(Matrix3::identity);
     let e = (Matrix3::identity() - fi.transpose() * fi) * 0.5;
     let mut c = ClampCounts::default();
-    let p = law.unbounded().stress_parts(&e, &Matrix3::zeros(), rho, &mut c);
+    let p = law
+        .unbounded()
+        .stress_parts(&e, &Matrix3::zeros(), rho, &mut c);
     p.static_stress[(0, 1)].abs() / (p.static_stress.trace() / 3.0)
 }

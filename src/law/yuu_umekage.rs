@@ -215,9 +215,12 @@ impl YuuUmekage {
         let f = self.f(rho);
         let fa = f * self.alpha;
         let ee = |i: usize, j: usize| es[(i, j)];
-        let sxx = fa * (a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * (ee(0, 1) + ee(0, 2)));
-        let syy = fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * (ee(1, 0) + ee(1, 2)));
-        let szz = fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * (ee(2, 0) + ee(2, 1)));
+        let sxx =
+            fa * (a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * (ee(0, 1) + ee(0, 2)));
+        let syy =
+            fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * (ee(1, 0) + ee(1, 2)));
+        let szz =
+            fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * (ee(2, 0) + ee(2, 1)));
         let tau = (sxx + syy + szz).abs() / 2.0;
         let ft = f * tau;
         let sxy = ft * (a[3] * ee(0, 1) + a[4] * ee(0, 2) + a[5] * ee(2, 1));
@@ -265,7 +268,13 @@ impl YuuUmekage {
         e: &Matrix3<f64>,
         d: &Matrix3<f64>,
         rho: f64,
-    ) -> (Matrix3<f64>, [Matrix3<f64>; 6], Matrix3<f64>, Matrix3<f64>, f64) {
+    ) -> (
+        Matrix3<f64>,
+        [Matrix3<f64>; 6],
+        Matrix3<f64>,
+        Matrix3<f64>,
+        f64,
+    ) {
         let x = self.strain_norm(e);
         let es = match self.options.strain_sign {
             StrainSign::CompressionPositive => -e,
@@ -278,8 +287,16 @@ impl YuuUmekage {
         // Normal-row bases: row i = sum_k a_k nb[k][i].
         let nb = [
             [ee(0, 0), ee(1, 1), ee(2, 2)],
-            [ee(1, 1) + ee(2, 2), ee(2, 2) + ee(0, 0), ee(0, 0) + ee(1, 1)],
-            [ee(0, 1) + ee(0, 2), ee(1, 0) + ee(1, 2), ee(2, 0) + ee(2, 1)],
+            [
+                ee(1, 1) + ee(2, 2),
+                ee(2, 2) + ee(0, 0),
+                ee(0, 0) + ee(1, 1),
+            ],
+            [
+                ee(0, 1) + ee(0, 2),
+                ee(1, 0) + ee(1, 2),
+                ee(2, 0) + ee(2, 1),
+            ],
         ];
         // Shear-row bases (xy, yz, zx) for A4, A5, A6.
         let sb = [
@@ -287,17 +304,23 @@ impl YuuUmekage {
             [ee(0, 2), ee(1, 0), ee(2, 1)],
             [ee(2, 1), ee(0, 2), ee(1, 0)],
         ];
-        let n: [f64; 3] = std::array::from_fn(|i| fa * (a[0] * nb[0][i] + a[1] * nb[1][i] + a[2] * nb[2][i]));
+        let n: [f64; 3] =
+            std::array::from_fn(|i| fa * (a[0] * nb[0][i] + a[1] * nb[1][i] + a[2] * nb[2][i]));
         let tr = n[0] + n[1] + n[2];
         let tau = tr.abs() / 2.0;
         let sgn = if tr < 0.0 { -1.0 } else { 1.0 };
-        let br: [f64; 3] = std::array::from_fn(|i| a[3] * sb[0][i] + a[4] * sb[1][i] + a[5] * sb[2][i]);
+        let br: [f64; 3] =
+            std::array::from_fn(|i| a[3] * sb[0][i] + a[4] * sb[1][i] + a[5] * sb[2][i]);
         let c0 = (self.grain_diameter / self.gravity).sqrt();
         let off = match self.options.shear_rate {
             ShearRate::RateOfDeformation => 1.0,
             ShearRate::Engineering => 2.0,
         };
-        let sym = |nn: [f64; 3], ss: [f64; 3]| Matrix3::new(nn[0], ss[0], ss[2], ss[0], nn[1], ss[1], ss[2], ss[1], nn[2]);
+        let sym = |nn: [f64; 3], ss: [f64; 3]| {
+            Matrix3::new(
+                nn[0], ss[0], ss[2], ss[0], nn[1], ss[1], ss[2], ss[1], nn[2],
+            )
+        };
         // Rate stress per unit tau (for B1, B2 and for the tau derivative).
         let mut rd1 = Matrix3::zeros();
         let mut rd2 = Matrix3::zeros();
@@ -376,7 +399,11 @@ impl YuuUmekage {
         for (k, c) in self.a.iter().enumerate() {
             for i in 0..c.family.n_params() {
                 if !c.p[i].is_finite() {
-                    return Some(format!("A{} parameter {} is not finite", k + 1, c.family.param_name(i)));
+                    return Some(format!(
+                        "A{} parameter {} is not finite",
+                        k + 1,
+                        c.family.param_name(i)
+                    ));
                 }
                 if let Some(m) = c.family.check_param(i, c.p[i]) {
                     return Some(format!("A{}: {m}", k + 1));
@@ -391,7 +418,10 @@ impl YuuUmekage {
         let v = &self.validity;
         for (n, r) in [("strain", v.strain), ("rho_b", v.rho_b), ("rate", v.rate)] {
             if !(r[0].is_finite() && r[1].is_finite()) || r[0] < 0.0 || r[0] > r[1] {
-                return Some(format!("validity.{n} = [{}, {}] must be finite, >= 0 and ordered", r[0], r[1]));
+                return Some(format!(
+                    "validity.{n} = [{}, {}] must be finite, >= 0 and ordered",
+                    r[0], r[1]
+                ));
             }
         }
         let sign = match self.options.strain_sign {
