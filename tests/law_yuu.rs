@@ -183,6 +183,7 @@ fn out_of_range_evaluations_are_clamped_and_counted() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn analytic_derivatives_match_finite_differences() {
     let mut l = law();
     l.a[0] = Coef::new(Family::Power, &[1.0, 0.01, -0.8]);

@@ -12,6 +12,9 @@
 //! 6. `joint`: every free parameter but gamma on all training runs; then re-reference with the
 //!    new rho_0 and repeat until rho_0 moves less than 1e-6 relative.
 
+// `!(a < b)` is deliberate where a NaN must count as failure; the tuple types are local.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::type_complexity)]
+
 pub mod bench;
 pub mod config;
 pub mod fit;

@@ -263,6 +263,7 @@ impl YuuUmekage {
     /// Stress (unclamped) with its derivatives with respect to the values of A1..A6 at |E| and
     /// to B1, B2; for the calibration's analytic Jacobian. Returns (stress, dS/dA_k, dS/dB1,
     /// dS/dB2, |E|).
+    #[allow(clippy::type_complexity)]
     pub fn stress_derivatives(
         &self,
         e: &Matrix3<f64>,
