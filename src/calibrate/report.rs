@@ -435,6 +435,8 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
     }
     // A_k(|E|) with 95 % bands (delta method on the covariance of the coefficient's parameters).
     let xmax = law.validity.strain[1].max(1e-6);
+    // From 2 % of the range up: at |E| -> 0 a power law with small e0 is all band and no data.
+    let xmin = law.validity.strain[0].max(0.02 * xmax);
     for k in 0..6 {
         let c = law.a[k];
         if c.family.n_params() == 0 {
@@ -452,7 +454,7 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
             .collect();
         let (mut mid, mut lo, mut hi) = (Vec::new(), Vec::new(), Vec::new());
         for j in 0..=100 {
-            let x = xmax * j as f64 / 100.0;
+            let x = xmin + (xmax - xmin) * j as f64 / 100.0;
             let v = c.eval(x);
             let g = c.dparams(x);
             let mut var = 0.0;
