@@ -120,6 +120,11 @@ pub enum CalibrateError {
     /// No usable training samples.
     #[error("no training samples: {0}")]
     NoData(String),
+    /// The fitted law fails the physical checks a law file must pass (it would not load).
+    #[error(
+        "the fitted law is physically impossible ({0}); no law file written, see the report {1}"
+    )]
+    Impossible(String, String),
 }
 
 /// One stage's outcome.
@@ -893,6 +898,19 @@ pub fn run_fit(
         });
     }
     let outcome = fit_samples(&cfg, &samples, config_path)?;
+    let stem = out.with_extension("");
+    let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));
+    let js = serde_json::to_string_pretty(&outcome.report).unwrap_or_default();
+    std::fs::write(&rep_path, js + "\n").map_err(|cause| CalibrateError::Io {
+        path: rep_path.clone(),
+        cause,
+    })?;
+    if let Some(m) = outcome.law.check() {
+        return Err(CalibrateError::Impossible(
+            m,
+            rep_path.display().to_string(),
+        ));
+    }
     let prov = crate::law::file::Provenance {
         samples: hashes,
         config: Some(crate::law::file::FileHash {
@@ -911,13 +929,6 @@ pub fn run_fit(
         prov,
     );
     lf.save(out)?;
-    let stem = out.with_extension("");
-    let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));
-    let js = serde_json::to_string_pretty(&outcome.report).unwrap_or_default();
-    std::fs::write(&rep_path, js + "\n").map_err(|cause| CalibrateError::Io {
-        path: rep_path.clone(),
-        cause,
-    })?;
     let mut msg = outcome.report.text_summary();
     if plots.unwrap_or(cfg.fit.plots) {
         let dir = PathBuf::from(format!("{}-plots", stem.display()));
