@@ -122,14 +122,35 @@ pub fn bench_fit(sizes: &[usize]) -> Result<Vec<BenchRow>, super::CalibrateError
     Ok(rows)
 }
 
+/// Nanoseconds per law evaluation (`ConstitutiveLaw::stress`, all terms on, inside the
+/// validity ranges), single thread, over `n` evaluations.
+pub fn bench_law_eval(n: usize) -> f64 {
+    use crate::law::{ClampCounts, ConstitutiveLaw};
+    let law = truth_law();
+    let e0 = crate::samples::sym_from_voigt([-0.02, -0.015, -0.03, 0.004, -0.002, 0.003]);
+    let d = crate::samples::sym_from_voigt([-1.0, 0.5, 0.2, 2.0, 0.1, -0.3]);
+    let mut c = ClampCounts::default();
+    let mut acc = nalgebra::Matrix3::zeros();
+    let t = std::time::Instant::now();
+    for i in 0..n {
+        let e = e0 * (1.0 + 1e-9 * i as f64);
+        acc += law.stress(&e, &d, 1500.0 + 1e-6 * i as f64, &mut c);
+    }
+    let ns = t.elapsed().as_secs_f64() * 1e9 / n as f64;
+    std::hint::black_box(acc);
+    ns
+}
+
 /// Run [`bench_fit`] and format a table.
 pub fn run_bench_fit(sizes: &[usize]) -> Result<String, super::CalibrateError> {
+    let law_ns = bench_law_eval(2_000_000);
     let rows = bench_fit(sizes)?;
     let mut s = format!(
         "bench-fit ({} threads): synthetic samples of the truth law, 1 % noise, full staged + joint fit\n{:>9} {:>7} {:>10} {:>16}",
         rayon::current_num_threads(),
         "samples", "params", "seconds", "RMSE/noise"
     );
+    s = format!("law evaluation: {law_ns:.1} ns (one thread, all terms)\n{s}");
     for r in rows {
         s.push_str(&format!(
             "\n{:>9} {:>7} {:>10.2} {:>16.4}",
