@@ -159,3 +159,25 @@ fn gauge_free_gamma_leaves_the_stress_products_fixed() {
         "gamma is the gauge: no interval from the joint fit"
     );
 }
+
+#[test]
+fn gauss_newton_line_search_option_also_round_trips() {
+    // argmin's Gauss-Newton with backtracking line search (the `gauss_newton_ls` option) on a
+    // well-conditioned law (constant and saturating families).
+    let mut truth = grainsph::law::handwritten::glass_200um();
+    truth.a[0] = Coef::new(Family::Saturating, &[40.0, 0.05]);
+    truth.a[1] = Coef::constant(15.0);
+    truth.a[3] = Coef::constant(6.0);
+    let runs = synth::standard_runs(truth.state.rho_0, truth.state.rho_max, 8);
+    let samples = synth::generate(&truth, &runs, 0.0, 2500.0, 3);
+    let text = synth::config_toml(&truth, "s.csv", 0.1, true)
+        .replace("[fit]\n", "[fit]\nsolver = \"gauss_newton_ls\"\n");
+    let cfg = Config::parse(&text, Path::new("t.toml")).unwrap();
+    let o = fit_samples(&cfg, &samples, Path::new("t.toml")).unwrap();
+    assert!(o
+        .report
+        .stages
+        .iter()
+        .any(|s| s.method.contains("gauss_newton_ls")));
+    check_zero_noise(&o, &truth, 1e-6);
+}
