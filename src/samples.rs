@@ -50,12 +50,12 @@ pub struct Sample {
 #[derive(Debug, thiserror::Error)]
 pub enum SampleError {
     /// The file could not be opened or read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The CSV layer failed (malformed quoting, ragged rows).
     #[error("{path}: line {line}: {msg}")]
@@ -145,7 +145,7 @@ fn fmt(v: f64) -> String {
 pub fn read_csv_file(path: &Path) -> Result<Vec<Sample>, SampleError> {
     let f = std::fs::File::open(path).map_err(|source| SampleError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     })?;
     read_csv(f, path)
 }

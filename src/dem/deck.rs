@@ -243,7 +243,7 @@ impl Deck {
     pub fn read(path: &Path) -> Result<Deck> {
         let text = std::fs::read_to_string(path).map_err(|source| DemError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         Deck::parse(&text, path)
     }

@@ -175,13 +175,13 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<RunSources>> {
     for p in paths {
         let meta = std::fs::metadata(p).map_err(|source| DemError::Io {
             path: p.clone(),
-            source,
+            cause: source,
         })?;
         let (dir, files) = if meta.is_dir() {
             let mut files: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|source| DemError::Io {
                     path: p.clone(),
-                    source,
+                    cause: source,
                 })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|f| f.is_file())

@@ -25,12 +25,12 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum DemError {
     /// The file could not be opened or read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A frame or row ended before all its lines or fields arrived.
     #[error("{path}: line {line}: truncated {what}")]

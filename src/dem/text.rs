@@ -25,7 +25,7 @@ impl<R: Read> Read for Counting<R> {
 pub fn is_gzip(path: &Path) -> Result<bool> {
     let mut f = File::open(path).map_err(|source| DemError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     })?;
     let mut magic = [0u8; 2];
     let mut got = 0;
@@ -36,7 +36,7 @@ pub fn is_gzip(path: &Path) -> Result<bool> {
             Err(source) => {
                 return Err(DemError::Io {
                     path: path.to_path_buf(),
-                    source,
+                    cause: source,
                 })
             }
         }
@@ -59,7 +59,7 @@ impl LineReader {
         let gz = is_gzip(path)?;
         let f = File::open(path).map_err(|source| DemError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         let bytes = Arc::new(AtomicU64::new(0));
         let counted = Counting {
@@ -89,7 +89,7 @@ impl LineReader {
         buf.clear();
         let n = self.inner.read_line(buf).map_err(|source| DemError::Io {
             path: self.path.clone(),
-            source,
+            cause: source,
         })?;
         if n == 0 {
             return Ok(false);
@@ -176,7 +176,7 @@ pub fn head_lines(path: &Path, n: usize) -> Result<Option<Vec<String>>> {
     let gz = is_gzip(path)?;
     let f = File::open(path).map_err(|source| DemError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     })?;
     let mut raw = Vec::with_capacity(8192);
     let res = if gz {

@@ -56,7 +56,7 @@ pub struct RunMeta {
 pub fn sha256_file(path: &Path) -> Result<SourceFile, OutputError> {
     let io = |source| OutputError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     };
     let mut f = std::fs::File::open(path).map_err(io)?;
     let mut h = Sha256::new();
@@ -109,7 +109,7 @@ pub fn write_samples(path: &Path, samples: &[Sample], runs: &[RunMeta]) -> Resul
         Format::Csv => {
             let f = std::fs::File::create(path).map_err(|source| OutputError::Io {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             })?;
             write_csv(std::io::BufWriter::new(f), samples).map_err(|e| OutputError::Csv {
                 path: path.to_path_buf(),
@@ -267,6 +267,6 @@ pub fn write_hdf5(path: &Path, samples: &[Sample], runs: &[RunMeta]) -> Result<(
     }
     std::fs::rename(&tmp, path).map_err(|source| OutputError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     })
 }

@@ -15,12 +15,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Syntax or type error in the file.
     #[error("{path}:{line}:{col}: {msg}")]
@@ -91,7 +91,7 @@ fn parse_err(path: &Path, text: &str, e: toml::de::Error) -> SceneError {
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        cause: source,
     })?;
     load_str(&text, path, overrides)
 }
