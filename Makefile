@@ -24,11 +24,28 @@ test: deps
 	$(CARGO) clippy --release --all-targets -- -D warnings
 	$(CARGO) test --release
 
+# Benchmarks (figures in the README): SPH stepping, DEM ingest speed, calibration time.
 bench: build
 	$(BIN) bench
+	$(BIN) bench-ingest dem-data/runs/ps60_r200/atoms.dump.gz
+	$(BIN) bench-fit --sizes 10000,100000
 
+# The main job on the shipped defaults: DEM runs -> samples -> fitted law -> predictions.
+DEMO := $(OUT)/demo
 demo: build
-	@echo "demo: see README"
+	@mkdir -p $(DEMO)
+	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.csv | head -1
+	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.h5 --quiet
+	cp calibration/glass-200um.toml $(DEMO)/glass-200um.toml
+	sed -i 's#"../dem-data/samples.csv"#"samples.csv"#' $(DEMO)/glass-200um.toml
+	$(BIN) fit $(DEMO)/glass-200um.toml -o $(DEMO)/glass-200um.json
+	$(BIN) predict --law $(DEMO)/glass-200um.json $(DEMO)/samples.csv -o $(DEMO)/predicted.csv
+	@echo
+	@echo "demo outputs in $(DEMO)/:"
+	@echo "  samples.csv, samples.h5     calibration samples from dem-data/runs"
+	@echo "  glass-200um.json            fitted law (compare calibration/glass-200um.json)"
+	@echo "  glass-200um.report.json     fit statistics; plots in glass-200um-plots/"
+	@echo "  predicted.csv               DEM stress next to the law's prediction"
 
 # Regenerate the DEM calibration set (LIGGGHTS + LAMMPS, serial, ~25 min CPU); see dem-data/README.md.
 dem-data: deps
