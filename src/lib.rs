@@ -8,6 +8,7 @@
 pub mod law;
 pub mod plot;
 pub mod samples;
+pub mod sph;
 
 /// Code version recorded in every output (crate version plus git commit when built from a
 /// checkout).

@@ -1,0 +1,263 @@
+//! The `grainsph bench` benchmark: a 3D granular block settling in a box with frictional
+//! walls, run for a fixed number of steps with the default integrator. Reports particles,
+//! neighbours per particle, threads, particle-steps per second, interactions per second
+//! (particles x neighbours x force evaluations per second) and the time per step split into
+//! neighbour search, interactions and integration.
+
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::boundary::Boundaries;
+use super::kernel::Dim;
+use super::particles::Particles;
+use super::solver::{Settings, Solver};
+use super::testing::StateEquationLaw;
+use super::SphError;
+
+/// Benchmark configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchConfig {
+    /// Particle counts to run (each rounded to a cube of lattice points).
+    pub particles: Vec<usize>,
+    /// Timed steps per size (None: 200 for 10^4, scaled as 2 10^6 / N, at least 20).
+    pub steps: Option<usize>,
+    /// Threads (None: rayon's default, i.e. RAYON_NUM_THREADS or the core count).
+    pub threads: Option<usize>,
+    /// Support factor h = f (m0/rho)^(1/3); 1.06 gives about 40 neighbours in a random
+    /// packing.
+    pub h_factor: f64,
+    /// Integrator.
+    pub scheme: super::Scheme,
+}
+
+impl Default for BenchConfig {
+    fn default() -> Self {
+        BenchConfig {
+            particles: vec![10_000, 100_000],
+            steps: None,
+            threads: None,
+            h_factor: 1.06,
+            scheme: super::Scheme::Leapfrog,
+        }
+    }
+}
+
+/// One benchmark result.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BenchResult {
+    /// Particles.
+    pub particles: usize,
+    /// Mean neighbours within 2h per particle.
+    pub neighbours_per_particle: f64,
+    /// Verlet-list entries per particle (neighbours plus skin).
+    pub list_entries_per_particle: f64,
+    /// Ghost particles.
+    pub ghosts: usize,
+    /// Threads used.
+    pub threads: usize,
+    /// Integrator name.
+    pub integrator: String,
+    /// Timed steps.
+    pub steps: usize,
+    /// Neighbour-list builds during the timed steps.
+    pub rebuilds: u64,
+    /// Wall-clock time of the timed steps, s.
+    pub wall_s: f64,
+    /// Particle-steps per second.
+    pub particle_steps_per_s: f64,
+    /// Particle-neighbour interactions per second (all force evaluations).
+    pub interactions_per_s: f64,
+    /// Time per step in neighbour search (builds and sorting), ms.
+    pub ms_per_step_neighbours: f64,
+    /// Time per step in interactions (law, ghosts, pair loop, wall contacts), ms.
+    pub ms_per_step_interactions: f64,
+    /// Time per step in integration and bookkeeping, ms.
+    pub ms_per_step_integration: f64,
+    /// Simulated time per step, s.
+    pub dt: f64,
+}
+
+/// All results of a benchmark run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BenchReport {
+    /// Code version.
+    pub code_version: String,
+    /// One result per size.
+    pub results: Vec<BenchResult>,
+}
+
+impl BenchReport {
+    /// Human-readable table.
+    pub fn to_text(&self) -> String {
+        let mut s = format!("{}\n", self.code_version);
+        for r in &self.results {
+            s += &format!(
+                "particles {:>8}  neighbours/particle {:5.1} (list {:5.1})  threads {}  {}  steps {}  rebuilds {}\n  \
+                 particle-steps/s {:10.3e}  interactions/s {:10.3e}\n  \
+                 per step: neighbours {:.3} ms, interactions {:.3} ms, integration {:.3} ms (dt {:.3e} s)\n",
+                r.particles,
+                r.neighbours_per_particle,
+                r.list_entries_per_particle,
+                r.threads,
+                r.integrator,
+                r.steps,
+                r.rebuilds,
+                r.particle_steps_per_s,
+                r.interactions_per_s,
+                r.ms_per_step_neighbours,
+                r.ms_per_step_interactions,
+                r.ms_per_step_integration,
+                r.dt
+            );
+        }
+        s
+    }
+
+    /// JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+}
+
+/// Errors of the benchmark.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The solver failed.
+    #[error(transparent)]
+    Sph(#[from] SphError),
+    /// The thread pool could not be built.
+    #[error("bench: cannot build a thread pool with {threads} threads: {msg}")]
+    Threads {
+        /// Requested threads.
+        threads: usize,
+        /// Reason.
+        msg: String,
+    },
+    /// Bad configuration.
+    #[error("bench: {0}")]
+    Config(String),
+}
+
+/// The benchmark block: glass beads at packing 0.6 on a jittered cubic lattice of spacing
+/// 1.67 mm (the paper's h0), in a box with walls of friction 0.3 and a free top.
+pub fn block(n: usize, h_factor: f64) -> Result<Solver<StateEquationLaw>, SphError> {
+    let side = (n as f64).cbrt().round().max(2.0) as usize;
+    let dx = 1.67e-3;
+    let law = StateEquationLaw::glass_beads();
+    let rho = law.rho_0;
+    let l = side as f64 * dx;
+    let mut p = Particles::lattice(
+        Vector3::zeros(),
+        Vector3::new(l, l, l),
+        dx,
+        rho,
+        Dim::Three,
+    );
+    // Random packing rather than a lattice: +-0.15 dx jitter, fixed seed.
+    let mut rng = ChaCha8Rng::seed_from_u64(42);
+    for x in p.x.iter_mut() {
+        for a in 0..3 {
+            x[a] += dx * rng.gen_range(-0.15..0.15);
+        }
+    }
+    let mut b = Boundaries::closed_box(Vector3::zeros(), Vector3::new(l, l, 2.0 * l), false);
+    b.walls.retain(|w| w.name != "z+");
+    for w in b.walls.iter_mut() {
+        w.friction = 0.3;
+    }
+    let settings = Settings {
+        m0: rho * dx * dx * dx,
+        h_factor,
+        ..Settings::default()
+    };
+    Solver::new(p, law, b, settings)
+}
+
+fn run_one(
+    n: usize,
+    cfg: &BenchConfig,
+    threads: usize,
+) -> Result<BenchResult, BenchError> {
+    let mut s = block(n, cfg.h_factor)?;
+    let mut settings_scheme = s.settings().clone();
+    settings_scheme.scheme = cfg.scheme;
+    if cfg.scheme != super::Scheme::Leapfrog {
+        let p = s.particles().clone();
+        let law = *s.law();
+        let b = s.boundaries().clone();
+        s = Solver::new(p, law, b, settings_scheme)?;
+    }
+    let np = s.particles().len();
+    let steps = cfg
+        .steps
+        .unwrap_or_else(|| ((2.0e6 / np as f64) as usize).clamp(20, 200));
+    // Warm-up: first evaluation, a few steps (caches, first rebuild).
+    for _ in 0..3 {
+        s.step()?;
+    }
+    s.set_timing(true);
+    let d0 = s.diagnostics().clone();
+    let t0 = std::time::Instant::now();
+    let mut dt = 0.0;
+    for _ in 0..steps {
+        dt = s.step()?.dt;
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let d1 = s.diagnostics();
+    let inter = (d1.eval.interactions - d0.eval.interactions) as f64;
+    let tn = d1.eval.t_neighbours - d0.eval.t_neighbours;
+    let ti = d1.eval.t_interactions - d0.eval.t_interactions;
+    let (entries, ghosts) = s.list_sizes();
+    let k = steps as f64;
+    Ok(BenchResult {
+        particles: np,
+        neighbours_per_particle: d1.eval.interactions_last as f64 / np as f64,
+        list_entries_per_particle: entries as f64 / np as f64,
+        ghosts,
+        threads,
+        integrator: cfg.scheme.name().to_string(),
+        steps,
+        rebuilds: d1.rebuilds - d0.rebuilds,
+        wall_s: wall,
+        particle_steps_per_s: np as f64 * k / wall,
+        interactions_per_s: inter / wall,
+        ms_per_step_neighbours: 1e3 * tn / k,
+        ms_per_step_interactions: 1e3 * ti / k,
+        ms_per_step_integration: 1e3 * (wall - tn - ti).max(0.0) / k,
+        dt,
+    })
+}
+
+/// Run the benchmark.
+pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
+    if cfg.particles.is_empty() || cfg.particles.iter().any(|&n| n < 8) {
+        return Err(BenchError::Config("--particles must be at least 8".into()));
+    }
+    let pool = match cfg.threads {
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map_err(|e| BenchError::Threads {
+                threads: t,
+                msg: e.to_string(),
+            })?,
+        None => rayon::ThreadPoolBuilder::new()
+            .build()
+            .map_err(|e| BenchError::Threads {
+                threads: 0,
+                msg: e.to_string(),
+            })?,
+    };
+    let threads = pool.current_num_threads();
+    let results = pool.install(|| {
+        cfg.particles
+            .iter()
+            .map(|&n| run_one(n, cfg, threads))
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    Ok(BenchReport {
+        code_version: crate::code_version(),
+        results,
+    })
+}

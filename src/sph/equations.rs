@@ -1,0 +1,828 @@
+//! The SPH equations of the granular phase (PHYSICS.md section 3), as one evaluation of the
+//! rates of every particle: continuity (Eq. 11) or summation density (Eq. 7), momentum
+//! (Eq. 10 without air) with the law's stress in the symmetric form
+//! `dv_i/dt = -sum_j m0 (sigma_i/rho_i^2 + sigma_j/rho_j^2 + Pi_ij I) . grad_i W_ij + g`
+//! (sigma compression positive, so the Cauchy stress is -sigma), Monaghan's artificial
+//! viscosity Pi_ij, the velocity gradient `l_i = -sum_j (m0/rho_j) v_ij (x) grad_i W_ij`
+//! (optionally times the inverse moment matrix, exact for linear fields), and the Almansi
+//! transport `dE/dt = d - l^T E - E l`.
+//!
+//! Loops are gather style: particle i sums over its own list and writes only its own rates,
+//! so results do not depend on the number of threads. The pair term is bitwise antisymmetric,
+//! so linear momentum is conserved to round-off.
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+use super::boundary::Boundaries;
+use super::integrate::OdeSystem;
+use super::kernel::{invert_moment, CubicSpline, Dim};
+use super::neighbours::NeighbourList;
+use super::particles::Particles;
+use super::solver::{DensityMode, RateStress, Settings};
+use super::SphError;
+use crate::law::{ClampCounts, ConstitutiveLaw};
+
+/// A symmetric 3x3 tensor stored as its six independent components.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Sym {
+    /// xx, yy, zz, xy, yz, zx components.
+    pub c: [f64; 6],
+}
+
+impl Sym {
+    /// From the symmetric part of a matrix.
+    #[inline]
+    pub fn from_matrix(m: &Matrix3<f64>) -> Sym {
+        Sym {
+            c: [
+                m[(0, 0)],
+                m[(1, 1)],
+                m[(2, 2)],
+                0.5 * (m[(0, 1)] + m[(1, 0)]),
+                0.5 * (m[(1, 2)] + m[(2, 1)]),
+                0.5 * (m[(2, 0)] + m[(0, 2)]),
+            ],
+        }
+    }
+    /// As a full matrix.
+    #[inline]
+    pub fn to_matrix(&self) -> Matrix3<f64> {
+        let c = &self.c;
+        Matrix3::new(c[0], c[3], c[5], c[3], c[1], c[4], c[5], c[4], c[2])
+    }
+    /// Tensor times vector.
+    #[inline(always)]
+    pub fn mul(&self, r: &Vector3<f64>) -> Vector3<f64> {
+        let c = &self.c;
+        Vector3::new(
+            c[0] * r[0] + c[3] * r[1] + c[5] * r[2],
+            c[3] * r[0] + c[1] * r[1] + c[4] * r[2],
+            c[5] * r[0] + c[4] * r[1] + c[2] * r[2],
+        )
+    }
+    /// Sum of two tensors plus `p` on the diagonal.
+    #[inline(always)]
+    pub fn add_diag(&self, o: &Sym, p: f64) -> Sym {
+        let (a, b) = (&self.c, &o.c);
+        Sym {
+            c: [
+                a[0] + b[0] + p,
+                a[1] + b[1] + p,
+                a[2] + b[2] + p,
+                a[3] + b[3],
+                a[4] + b[4],
+                a[5] + b[5],
+            ],
+        }
+    }
+}
+
+/// Force of one wall on one particle, from the last evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallContact {
+    /// Particle index (in the current order).
+    pub particle: u32,
+    /// Wall index in [`Boundaries::walls`].
+    pub wall: u32,
+    /// Normal force of the wall on the particle, N (positive pushes into the material).
+    pub normal_force: f64,
+    /// Friction force applied, N (tangential to the wall).
+    pub friction: Vector3<f64>,
+    /// Whether the particle stuck (friction below mu_w times the normal force).
+    pub stick: bool,
+}
+
+/// Counters of what the evaluations did (all cumulative).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EvalCounters {
+    /// Rate evaluations.
+    pub evaluations: u64,
+    /// Law evaluations that clamped (from the law).
+    pub law: ClampCounts,
+    /// Particle evaluations whose density was clamped below rho_max for the law.
+    pub density_clamped: u64,
+    /// Particles without any neighbour in the last evaluation (moving ballistically).
+    pub ballistic_last: u64,
+    /// Stick and slip friction events.
+    pub stick: u64,
+    /// Slip friction events.
+    pub slip: u64,
+    /// Neighbour interactions (pairs within 2h, counted per particle) in the last evaluation.
+    pub interactions_last: u64,
+    /// Cumulative interactions.
+    pub interactions: u64,
+    /// Time spent in neighbour search, s (measured only when timing is on).
+    pub t_neighbours: f64,
+    /// Time spent in the interaction loops, s.
+    pub t_interactions: f64,
+}
+
+/// Per-particle data read by the neighbour loops, packed in one 128-byte record (two cache
+/// lines) so that visiting a neighbour touches little memory. Real particles first, ghosts
+/// after them.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub(crate) struct Nb {
+    x: [f64; 3],
+    h: f64,
+    v: [f64; 3],
+    rho: f64,
+    /// sigma / rho^2 as xx, yy, zz, xy, yz, zx.
+    s: [f64; 6],
+    c: f64,
+    /// Volume m0 / rho.
+    vol: f64,
+}
+
+impl Nb {
+    #[inline(always)]
+    fn xv(&self) -> Vector3<f64> {
+        Vector3::new(self.x[0], self.x[1], self.x[2])
+    }
+    #[inline(always)]
+    fn vv(&self) -> Vector3<f64> {
+        Vector3::new(self.v[0], self.v[1], self.v[2])
+    }
+}
+
+/// The SPH right-hand side: law, kernel, boundaries, neighbour lists and scratch arrays.
+pub struct Sph<L: ConstitutiveLaw> {
+    pub(crate) law: L,
+    pub(crate) kernel: CubicSpline,
+    pub(crate) s: Settings,
+    pub(crate) bounds: Boundaries,
+    pub(crate) nl: NeighbourList,
+    /// Reference density for the smoothing-length floor, kg/m^3.
+    pub(crate) rho_h_floor: f64,
+    /// Real + ghost particle records, refreshed every evaluation.
+    nb: Vec<Nb>,
+    // Per real particle.
+    pub(crate) h: Vec<f64>,
+    pub(crate) sigma: Vec<Matrix3<f64>>,
+    pub(crate) d: Vec<Matrix3<f64>>,
+    pub(crate) l: Vec<Matrix3<f64>>,
+    pub(crate) nn: Vec<u32>,
+    pub(crate) contacts: Vec<WallContact>,
+    pub(crate) counters: EvalCounters,
+    pub(crate) timing: bool,
+}
+
+struct Pair {
+    acc: Vector3<f64>,
+    fac: f64,
+    r: Vector3<f64>,
+    v: Vector3<f64>,
+    vr: f64,
+    inside: bool,
+}
+
+/// Read-only view of the arrays one evaluation uses.
+struct Ctx<'a> {
+    /// Kernel normalisation sigma_d and dimension.
+    sigma: f64,
+    dim: Dim,
+    m0: f64,
+    alpha: f64,
+    beta: f64,
+    nb: &'a [Nb],
+}
+
+impl Ctx<'_> {
+    /// The pair term of particle i (record `a`) with neighbour j; all terms are zero beyond
+    /// the support 2 h_ij, h_ij = (h_i + h_j)/2 (`inside` false). Written symmetrically in
+    /// i and j so that the term of j with i is the exact negative. Same kernel as
+    /// [`CubicSpline::dw_over_r`], arranged without data-dependent branches (list entries in
+    /// the skin, the kernel's two pieces and approaching/receding pairs are unpredictable)
+    /// and with one square root and three divisions.
+    #[inline(always)]
+    fn pair(&self, a: &Nb, j: usize) -> Pair {
+        match self.dim {
+            Dim::One => self.pair_d::<1>(a, j),
+            Dim::Two => self.pair_d::<2>(a, j),
+            Dim::Three => self.pair_d::<3>(a, j),
+        }
+    }
+
+    /// [`Ctx::pair`] for a dimension known at compile time.
+    #[inline(always)]
+    fn pair_d<const D: u8>(&self, a: &Nb, j: usize) -> Pair {
+        let b = &self.nb[j];
+        let r = a.xv() - b.xv();
+        let r2 = r.norm_squared();
+        let hb = 0.5 * (a.h + b.h);
+        let ih = 1.0 / hb;
+        let rr = r2.sqrt();
+        let q = rr * ih;
+        let ih2 = ih * ih;
+        let nrm = match D {
+            1 => self.sigma * ih * ih2,
+            2 => self.sigma * ih2 * ih2,
+            _ => self.sigma * ih2 * ih2 * ih,
+        };
+        // dW/dq = sigma/h^d (3 u^2 - 0.75 t^2) with u = max(1-q, 0), t = max(2-q, 0): one
+        // branch-free expression for both pieces and zero beyond 2h. fac = dW/dr / r.
+        // (At q -> 0 the bracket -> -3q, so fac -> -3 sigma/h^(d+2); at r = 0 it gives 0,
+        // harmless since every use multiplies by r.)
+        let t = (2.0 - q).max(0.0);
+        let u = (1.0 - q).max(0.0);
+        let fac = nrm * (3.0 * u * u - 0.75 * t * t) * (hb / rr.max(1e-300));
+        let v = a.vv() - b.vv();
+        let vr = v.dot(&r);
+        // Monaghan (1992) Eq. 4.2 with mean density and sound speed, approaching pairs only:
+        // mu = h vr/(r^2 + 0.01 h^2), Pi = (-alpha c mu + beta mu^2)/rho.
+        let vn = vr.min(0.0);
+        let rb = 0.5 * (a.rho + b.rho);
+        let cb = 0.5 * (a.c + b.c);
+        let inv = 1.0 / ((r2 + 0.01 * hb * hb) * rb);
+        let mu = hb * vn * rb * inv;
+        let pi = (-self.alpha * cb + self.beta * mu) * hb * vn * inv;
+        let (sa, sb) = (&a.s, &b.s);
+        let s0 = sa[0] + sb[0] + pi;
+        let s1 = sa[1] + sb[1] + pi;
+        let s2 = sa[2] + sb[2] + pi;
+        let s3 = sa[3] + sb[3];
+        let s4 = sa[4] + sb[4];
+        let s5 = sa[5] + sb[5];
+        let k = -self.m0 * fac;
+        let acc = Vector3::new(
+            (s0 * r[0] + s3 * r[1] + s5 * r[2]) * k,
+            (s3 * r[0] + s1 * r[1] + s4 * r[2]) * k,
+            (s5 * r[0] + s4 * r[1] + s2 * r[2]) * k,
+        );
+        Pair {
+            acc,
+            fac,
+            r,
+            v,
+            vr,
+            inside: q < 2.0,
+        }
+    }
+}
+
+/// Borrow only the arrays a [`Ctx`] needs, so other fields stay mutably borrowable.
+macro_rules! ctx {
+    ($s:expr) => {
+        Ctx {
+            sigma: $s.kernel.w(0.0, 1.0),
+            dim: $s.s.dim,
+            m0: $s.s.m0,
+            alpha: $s.s.alpha,
+            beta: $s.s.beta,
+            nb: &$s.nb,
+        }
+    };
+}
+
+impl<L: ConstitutiveLaw> Sph<L> {
+    /// Set up the right-hand side (no evaluation yet).
+    pub(crate) fn new(law: L, s: Settings, bounds: Boundaries, rho_h_floor: f64) -> Self {
+        let skin = s.skin;
+        Sph {
+            law,
+            kernel: CubicSpline::new(s.dim),
+            s,
+            bounds,
+            nl: NeighbourList::new(skin),
+            rho_h_floor,
+            nb: Vec::new(),
+            h: Vec::new(),
+            sigma: Vec::new(),
+            d: Vec::new(),
+            l: Vec::new(),
+            nn: Vec::new(),
+            contacts: Vec::new(),
+            counters: EvalCounters::default(),
+            timing: false,
+        }
+    }
+
+    /// Smoothing length for density rho (Eq. 2, with the support factor and a floor).
+    #[inline]
+    pub(crate) fn h_of(&self, rho: f64) -> f64 {
+        let r = self.s.m0 / rho.max(self.rho_h_floor);
+        self.s.h_factor
+            * match self.s.dim {
+                Dim::One => r,
+                Dim::Two => r.sqrt(),
+                Dim::Three => r.cbrt(),
+            }
+    }
+
+    /// Density the law sees: clamped below rho_max (1 - margin).
+    #[inline]
+    pub(crate) fn rho_cap(&self) -> f64 {
+        self.law.rho_max() * (1.0 - self.s.rho_max_margin)
+    }
+
+    /// Smoothing lengths of the real particles for a state.
+    pub(crate) fn update_h(&mut self, y: &Particles) {
+        let n = y.len();
+        let mut h = std::mem::take(&mut self.h);
+        h.resize(n, 0.0);
+        h.par_iter_mut()
+            .zip(y.rho.par_iter())
+            .for_each(|(h, &r)| *h = self.h_of(r));
+        self.h = h;
+    }
+
+    /// Make sure per-particle arrays match `n` real particles (fresh values after a
+    /// change of count).
+    fn resize(&mut self, n: usize) {
+        if self.d.len() != n {
+            self.d.resize(n, Matrix3::zeros());
+            self.sigma.resize(n, Matrix3::zeros());
+            self.l.resize(n, Matrix3::zeros());
+            self.nn.resize(n, 0);
+        }
+    }
+
+    /// Rebuild lists now (positions as given).
+    pub(crate) fn rebuild(&mut self, y: &Particles) {
+        self.update_h(y);
+        let t0 = self.timing.then(std::time::Instant::now);
+        self.nl.build(&y.x, &self.h, &self.bounds);
+        if let Some(t0) = t0 {
+            self.counters.t_neighbours += t0.elapsed().as_secs_f64();
+        }
+    }
+
+    /// Reorder per-particle arrays with the state.
+    pub(crate) fn permute(&mut self, perm: &[usize]) {
+        fn p<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
+            if v.len() >= perm.iter().max().map_or(0, |m| m + 1) {
+                *v = perm.iter().map(|&k| v[k]).collect();
+            } else {
+                v.clear();
+            }
+        }
+        p(&mut self.d, perm);
+        p(&mut self.sigma, perm);
+        p(&mut self.l, perm);
+        p(&mut self.nn, perm);
+        p(&mut self.h, perm);
+        self.contacts.clear();
+    }
+
+    /// Copy real-particle kinematics into the records and refresh ghost kinematics.
+    fn refresh_kinematics(&mut self, y: &Particles) {
+        let n = y.len();
+        let g = self.nl.n_ghosts();
+        self.nb.resize(n + g, Nb::default());
+        let m0 = self.s.m0;
+        let (real, ghost) = self.nb.split_at_mut(n);
+        (&mut *real, &y.x[..], &y.v[..], &y.rho[..], &self.h[..])
+            .into_par_iter()
+            .for_each(|(b, x, v, &rho, &h)| {
+                b.x = [x[0], x[1], x[2]];
+                b.v = [v[0], v[1], v[2]];
+                b.rho = rho;
+                b.h = h;
+                b.vol = m0 / rho;
+            });
+        let real: &[Nb] = real;
+        (ghost, &self.nl.ghost_src[..], &self.nl.ghost_tr[..])
+            .into_par_iter()
+            .for_each(|(b, &s, t)| {
+                let a = &real[s as usize];
+                let x = t.apply(&a.xv());
+                let v = t.r * a.vv();
+                b.x = [x[0], x[1], x[2]];
+                b.v = [v[0], v[1], v[2]];
+                b.rho = a.rho;
+                b.h = a.h;
+                b.vol = a.vol;
+            });
+    }
+
+    /// Summation density (Eq. 7) for the real particles; writes `y.rho`.
+    fn summation_density(&mut self, y: &mut Particles) {
+        let k = self.kernel;
+        let m0 = self.s.m0;
+        let (nb, nl) = (&self.nb, &self.nl);
+        y.rho.par_iter_mut().enumerate().for_each(|(i, rho)| {
+            let a = &nb[i];
+            let mut s = k.w(0.0, a.h);
+            for &j in nl.of(i) {
+                let b = &nb[j as usize];
+                s += k.w((a.xv() - b.xv()).norm(), 0.5 * (a.h + b.h));
+            }
+            *rho = m0 * s;
+        });
+        let n = y.len();
+        for (b, &r) in self.nb[..n].iter_mut().zip(&y.rho) {
+            b.rho = r;
+            b.vol = m0 / r;
+        }
+        let (real, ghost) = self.nb.split_at_mut(n);
+        for (b, &s) in ghost.iter_mut().zip(&self.nl.ghost_src) {
+            b.rho = real[s as usize].rho;
+            b.vol = real[s as usize].vol;
+        }
+    }
+
+    /// Velocity gradient only (for the two-pass rate stress).
+    fn velocity_gradients(&mut self) {
+        let ctx = ctx!(self);
+        let nl = &self.nl;
+        let corr = self.s.gradient_correction;
+        let dim = self.s.dim;
+        self.d.par_iter_mut().enumerate().for_each(|(i, d)| {
+            let (mut lr, mut mm) = (Matrix3::zeros(), Matrix3::zeros());
+            let a = ctx.nb[i];
+            for &j in nl.of(i) {
+                let p = ctx.pair(&a, j as usize);
+                let vj = ctx.nb[j as usize].vol * p.fac;
+                lr -= p.v * p.r.transpose() * vj;
+                mm -= p.r * p.r.transpose() * vj;
+            }
+            let l = finish_gradient(lr, mm, corr, dim);
+            *d = 0.5 * (l + l.transpose());
+        });
+    }
+
+    /// Evaluate all rates at state `y` into `f`.
+    pub(crate) fn evaluate(
+        &mut self,
+        y: &mut Particles,
+        f: &mut Particles,
+        dt: f64,
+    ) -> Result<(), SphError> {
+        let n = y.len();
+        self.resize(n);
+        self.update_h(y);
+        if self.nl.needs_rebuild(&y.x, &self.h) {
+            let t0 = self.timing.then(std::time::Instant::now);
+            self.nl.build(&y.x, &self.h, &self.bounds);
+            if let Some(t0) = t0 {
+                self.counters.t_neighbours += t0.elapsed().as_secs_f64();
+            }
+        }
+        let t0 = self.timing.then(std::time::Instant::now);
+        self.refresh_kinematics(y);
+        if self.s.density == DensityMode::Summation {
+            self.summation_density(y);
+        }
+        if self.s.rate_stress == RateStress::TwoPass && self.law.has_rate_term() {
+            self.velocity_gradients();
+        }
+        // Law pass over the real particles.
+        let cap = self.rho_cap();
+        let rho0 = self.law.rho_0();
+        let law = &self.law;
+        let (real, ghost) = self.nb.split_at_mut(n);
+        let (clamps, _capped) = (
+            &mut self.sigma[..],
+            &mut *real,
+            &y.rho[..],
+            &y.e[..],
+            &self.d[..],
+        )
+            .into_par_iter()
+            .fold(
+                || (ClampCounts::default(), 0u64),
+                |(mut cc, mut nc), (sig, b, &rho, e, d)| {
+                    let rc = if rho > cap {
+                        nc += 1;
+                        cap
+                    } else {
+                        rho
+                    };
+                    let e_eff = if rho <= rho0 { Matrix3::zeros() } else { *e };
+                    let s = law.stress(&e_eff, d, rc, &mut cc);
+                    *sig = s;
+                    b.c = law.sound_speed(rc);
+                    b.s = Sym::from_matrix(&(s / (rho * rho))).c;
+                    (cc, nc)
+                },
+            )
+            .reduce(
+                || (ClampCounts::default(), 0u64),
+                |(mut a, na), (b, nb)| {
+                    a.merge(&b);
+                    (a, na + nb)
+                },
+            );
+        // Stage states may exceed the cap before projection; the law sees the cap (counted
+        // by the law itself), the state is clamped and counted in `project`.
+        self.counters.law.merge(&clamps);
+        // Ghost stresses R sigma R^T and sound speeds.
+        {
+            let real: &[Nb] = real;
+            (ghost, &self.nl.ghost_src[..], &self.nl.ghost_tr[..])
+                .into_par_iter()
+                .for_each(|(b, &k, t)| {
+                    let a = &real[k as usize];
+                    b.c = a.c;
+                    b.s = if t.walls == 0 {
+                        a.s
+                    } else {
+                        Sym::from_matrix(&(t.r * Sym { c: a.s }.to_matrix() * t.r.transpose())).c
+                    };
+                });
+        }
+        // Main interaction loop.
+        let ctx = ctx!(self);
+        let nl = &self.nl;
+        let corr = self.s.gradient_correction;
+        let dim = self.s.dim;
+        let g = self.s.gravity;
+        let damp = self.s.damping;
+        f.x.resize(n, Vector3::zeros());
+        f.v.resize(n, Vector3::zeros());
+        f.rho.resize(n, 0.0);
+        f.e.resize(n, Matrix3::zeros());
+        let summation = self.s.density == DensityMode::Summation;
+        let fast = avx512_available();
+        let inter: u64 = (
+            &mut f.x[..],
+            &mut f.v[..],
+            &mut f.rho[..],
+            &mut f.e[..],
+            &mut self.l[..],
+            &mut self.d[..],
+            &mut self.nn[..],
+        )
+            .into_par_iter()
+            .enumerate()
+            .map(|(i, (fx, fv, fr, fe, li, di, nni))| {
+                let ai = ctx.nb[i];
+                let sm = neighbour_sums(&ctx, nl.of(i), &ai, fast);
+                let (a, drho, lr, mm, cnt) = (sm.a, sm.drho, sm.lr, sm.mm, sm.cnt);
+                let lr = Matrix3::new(
+                    lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8],
+                );
+                let mm = Matrix3::new(
+                    mm[0], mm[3], mm[5], mm[3], mm[1], mm[4], mm[5], mm[4], mm[2],
+                );
+                let l = finish_gradient(lr, mm, corr, dim);
+                let d = 0.5 * (l + l.transpose());
+                let vi = ai.vv();
+                *fx = vi;
+                let mut acc = a + g - vi * damp;
+                if dim == Dim::Two {
+                    acc[1] = 0.0;
+                }
+                *fv = acc;
+                *fr = if summation { 0.0 } else { ctx.m0 * drho };
+                let e = if y.rho[i] <= rho0 {
+                    Matrix3::zeros()
+                } else {
+                    y.e[i]
+                };
+                *fe = d - l.transpose() * e - e * l;
+                *li = l;
+                *di = d;
+                *nni = cnt;
+                cnt as u64
+            })
+            .sum();
+        self.counters.interactions_last = inter;
+        self.counters.interactions += inter;
+        self.counters.ballistic_last = self.nn.par_iter().filter(|&&c| c == 0).count() as u64;
+        self.wall_contacts(y, f, dt);
+        if let Some(t0) = t0 {
+            self.counters.t_interactions += t0.elapsed().as_secs_f64();
+        }
+        self.counters.evaluations += 1;
+        Ok(())
+    }
+
+    /// Wall forces per particle and wall from the ghost terms, and Coulomb friction
+    /// (PHYSICS.md section 7, read as: stick while the tangential force needed to hold the
+    /// particle, |F_t| = m0 |a_t + v_t/dt|, is at most mu_w F_n; otherwise slide with
+    /// friction mu_w F_n against that direction). Applied at the rate level.
+    fn wall_contacts(&mut self, y: &Particles, f: &mut Particles, dt: f64) {
+        self.contacts.clear();
+        if self.nl.wall_adjacent.is_empty() {
+            return;
+        }
+        let n = y.len();
+        let ctx = ctx!(self);
+        let nl = &self.nl;
+        let walls = &self.bounds.walls;
+        let m0 = self.s.m0;
+        let per: Vec<[Option<WallContact>; 4]> = nl
+            .wall_adjacent
+            .par_iter()
+            .map(|&i| {
+                let i = i as usize;
+                let mut slots: [Option<WallContact>; 4] = [None; 4];
+                for &j in nl.of(i) {
+                    let j = j as usize;
+                    if j < n {
+                        continue;
+                    }
+                    let mask = nl.ghost_tr[j - n].walls;
+                    if mask == 0 {
+                        continue;
+                    }
+                    let p = ctx.pair(&ctx.nb[i], j);
+                    if !p.inside {
+                        continue;
+                    }
+                    let force = p.acc * m0;
+                    let mut m = mask;
+                    while m != 0 {
+                        let w = m.trailing_zeros();
+                        m &= m - 1;
+                        let fnrm = force.dot(&walls[w as usize].normal);
+                        if let Some(slot) = slots
+                            .iter_mut()
+                            .find(|s| s.is_none() || s.is_some_and(|c| c.wall == w))
+                        {
+                            let c = slot.get_or_insert(WallContact {
+                                particle: i as u32,
+                                wall: w,
+                                ..Default::default()
+                            });
+                            c.normal_force += fnrm;
+                        }
+                    }
+                }
+                slots
+            })
+            .collect();
+        for slots in per {
+            for c in slots.into_iter().flatten() {
+                let mut c = c;
+                let i = c.particle as usize;
+                let w = &walls[c.wall as usize];
+                if w.friction > 0.0 && c.normal_force > 0.0 && dt > 0.0 {
+                    let nrm = w.normal;
+                    let v = y.v[i];
+                    let a = f.v[i];
+                    let vt = v - nrm * v.dot(&nrm);
+                    let at = a - nrm * a.dot(&nrm);
+                    let need = -(at + vt / dt) * m0;
+                    let lim = w.friction * c.normal_force;
+                    let fr = if need.norm() <= lim {
+                        c.stick = true;
+                        self.counters.stick += 1;
+                        need
+                    } else {
+                        self.counters.slip += 1;
+                        need * (lim / need.norm())
+                    };
+                    let mut acc = fr / m0;
+                    if self.s.dim == Dim::Two {
+                        acc[1] = 0.0;
+                    }
+                    f.v[i] += acc;
+                    c.friction = acc * m0;
+                }
+                self.contacts.push(c);
+            }
+        }
+    }
+}
+
+/// Sums over one particle's neighbour list.
+struct Sums {
+    a: Vector3<f64>,
+    drho: f64,
+    lr: [f64; 9],
+    mm: [f64; 6],
+    cnt: u32,
+}
+
+#[inline(always)]
+fn sums_impl<const D: u8>(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
+    let mut a = Vector3::zeros();
+    let mut drho = 0.0;
+    // Sums for l_raw = -sum V_j v_ij r_ij^T fac and M = -sum V_j r_ij r_ij^T fac.
+    let mut lr = [0.0f64; 9];
+    let mut mm = [0.0f64; 6];
+    let mut cnt = 0u32;
+    for &j in list {
+        let j = j as usize;
+        let p = ctx.pair_d::<D>(ai, j);
+        a += p.acc;
+        drho += p.vr * p.fac;
+        let vj = ctx.nb[j].vol * p.fac;
+        let (r, v) = (p.r * vj, p.v);
+        lr[0] += v[0] * r[0];
+        lr[1] += v[0] * r[1];
+        lr[2] += v[0] * r[2];
+        lr[3] += v[1] * r[0];
+        lr[4] += v[1] * r[1];
+        lr[5] += v[1] * r[2];
+        lr[6] += v[2] * r[0];
+        lr[7] += v[2] * r[1];
+        lr[8] += v[2] * r[2];
+        mm[0] += p.r[0] * r[0];
+        mm[1] += p.r[1] * r[1];
+        mm[2] += p.r[2] * r[2];
+        mm[3] += p.r[0] * r[1];
+        mm[4] += p.r[1] * r[2];
+        mm[5] += p.r[2] * r[0];
+        cnt += p.inside as u32;
+    }
+    Sums {
+        a,
+        drho,
+        lr: lr.map(|x| -x),
+        mm: mm.map(|x| -x),
+        cnt,
+    }
+}
+
+#[inline(always)]
+fn sums_generic(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
+    match ctx.dim {
+        Dim::One => sums_impl::<1>(ctx, list, ai),
+        Dim::Two => sums_impl::<2>(ctx, list, ai),
+        Dim::Three => sums_impl::<3>(ctx, list, ai),
+    }
+}
+
+/// The same code compiled for AVX-512 (32 vector registers: the 19 accumulators no longer
+/// spill). Same operations in the same order, so results are identical to the generic path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2")]
+unsafe fn sums_avx512(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
+    sums_generic(ctx, list, ai)
+}
+
+/// Whether the AVX-512 path can run on this CPU.
+fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+#[inline(always)]
+fn neighbour_sums(ctx: &Ctx, list: &[u32], ai: &Nb, fast: bool) -> Sums {
+    #[cfg(target_arch = "x86_64")]
+    if fast {
+        // SAFETY: `fast` is true only when the CPU reports avx512f and avx512vl.
+        return unsafe { sums_avx512(ctx, list, ai) };
+    }
+    let _ = fast;
+    sums_generic(ctx, list, ai)
+}
+
+/// l = l_raw M^-1 when the correction is on and M is well conditioned, else l_raw.
+#[inline]
+fn finish_gradient(lr: Matrix3<f64>, mm: Matrix3<f64>, corr: bool, dim: Dim) -> Matrix3<f64> {
+    if corr {
+        if let Some(mi) = invert_moment(&mm, dim) {
+            let mut l = lr * mi;
+            if dim == Dim::Two {
+                for c in 0..3 {
+                    l[(1, c)] = 0.0;
+                    l[(c, 1)] = 0.0;
+                }
+            }
+            return l;
+        }
+    }
+    lr
+}
+
+/// The Almansi strain rate dE/dt = d - l^T E - E l for velocity gradient l (l_ab = dv_a/dx_b).
+pub fn almansi_rate(e: &Matrix3<f64>, l: &Matrix3<f64>) -> Matrix3<f64> {
+    let d = 0.5 * (l + l.transpose());
+    d - l.transpose() * e - e * l
+}
+
+impl<L: ConstitutiveLaw> OdeSystem<Particles> for Sph<L> {
+    type Error = SphError;
+    fn rates(
+        &mut self,
+        _t: f64,
+        dt: f64,
+        y: &mut Particles,
+        f: &mut Particles,
+    ) -> Result<(), SphError> {
+        self.evaluate(y, f, dt)
+    }
+    fn project(&mut self, _t: f64, y: &mut Particles) {
+        let cap = self.rho_cap();
+        let rho0 = self.law.rho_0();
+        let clamped: u64 = y
+            .rho
+            .par_iter_mut()
+            .zip(y.e.par_iter_mut())
+            .map(|(r, e)| {
+                let mut c = 0;
+                if *r > cap {
+                    *r = cap;
+                    c = 1;
+                }
+                // Reset rule (PHYSICS.md section 4): loose material keeps no strain memory.
+                if *r <= rho0 {
+                    *e = Matrix3::zeros();
+                }
+                c
+            })
+            .sum();
+        self.counters.density_clamped += clamped;
+    }
+}

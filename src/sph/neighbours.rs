@@ -1,0 +1,275 @@
+//! Neighbour search: a uniform cell grid with cells one interaction range wide (27 cells
+//! searched, as the paper's "partitions"), Verlet lists with a skin so the lists are rebuilt
+//! only when particles or smoothing lengths moved enough, and the spatial sort that keeps
+//! neighbours close in memory.
+//!
+//! Lists are full (each pair appears in both particles' lists) and built per particle in a
+//! fixed cell order, so the list and every sum over it are independent of the number of
+//! threads.
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::boundary::{Boundaries, Transform};
+
+/// A uniform grid over a bounding box.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    lo: Vector3<f64>,
+    inv: f64,
+    n: [usize; 3],
+}
+
+impl Grid {
+    fn over(points: &[Vector3<f64>], cell: f64, max_cells: usize) -> Grid {
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for p in points {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if points.is_empty() {
+            lo = Vector3::zeros();
+            hi = Vector3::zeros();
+        }
+        let mut cell = cell;
+        loop {
+            let n = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / cell).floor() as usize) + 1);
+            // A stray particle far away must not blow up memory: widen cells instead.
+            if n[0].saturating_mul(n[1]).saturating_mul(n[2]) <= max_cells.max(64) {
+                return Grid {
+                    lo,
+                    inv: 1.0 / cell,
+                    n,
+                };
+            }
+            cell *= 1.5;
+        }
+    }
+
+    #[inline]
+    fn coords(&self, p: &Vector3<f64>) -> [usize; 3] {
+        [0, 1, 2].map(|a| (((p[a] - self.lo[a]) * self.inv) as usize).min(self.n[a] - 1))
+    }
+
+    #[inline]
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.n[1] + c[1]) * self.n[0] + c[0]
+    }
+
+    fn cells(&self) -> usize {
+        self.n[0] * self.n[1] * self.n[2]
+    }
+}
+
+/// Permutation that orders particles by grid cell (stable within a cell).
+pub fn sort_permutation(x: &[Vector3<f64>], cell: f64) -> Vec<usize> {
+    let grid = Grid::over(x, cell, 4 * x.len() + 64);
+    let keys: Vec<usize> = x.par_iter().map(|p| grid.index(grid.coords(p))).collect();
+    let mut perm: Vec<usize> = (0..x.len()).collect();
+    perm.par_sort_by_key(|&i| keys[i]);
+    perm
+}
+
+/// Verlet neighbour lists of the real particles plus the ghost particles they see.
+#[derive(Debug, Clone, Default)]
+pub struct NeighbourList {
+    /// CSR offsets: the neighbours of particle i are `list[offsets[i]..offsets[i + 1]]`.
+    pub offsets: Vec<usize>,
+    /// Neighbour indices; values >= n_real index ghost `value - n_real`.
+    pub list: Vec<u32>,
+    /// Source particle of each ghost.
+    pub ghost_src: Vec<u32>,
+    /// Transform of each ghost.
+    pub ghost_tr: Vec<Transform>,
+    /// Real particles with at least one ghost in their list.
+    pub wall_adjacent: Vec<u32>,
+    /// Skin added to the interaction range, m.
+    pub skin: f64,
+    /// Number of builds so far.
+    pub builds: u64,
+    /// Positions and smoothing lengths at the last build (rebuild criterion).
+    pub x_build: Vec<Vector3<f64>>,
+    /// Smoothing lengths at the last build.
+    pub h_build: Vec<f64>,
+    n_real: usize,
+    ghost_x: Vec<Vector3<f64>>,
+}
+
+impl NeighbourList {
+    /// Empty lists with the given skin.
+    pub fn new(skin: f64) -> Self {
+        NeighbourList {
+            skin,
+            ..Default::default()
+        }
+    }
+
+    /// Number of real particles the lists were built for.
+    pub fn n_real(&self) -> usize {
+        self.n_real
+    }
+
+    /// Number of ghosts.
+    pub fn n_ghosts(&self) -> usize {
+        self.ghost_src.len()
+    }
+
+    /// Total list entries (candidate pairs, including the skin).
+    pub fn entries(&self) -> usize {
+        self.list.len()
+    }
+
+    /// Whether the lists may miss a pair now: true when 2 (largest displacement) plus
+    /// 2 (largest growth of h) since the build exceeds the skin, or the count changed.
+    pub fn needs_rebuild(&self, x: &[Vector3<f64>], h: &[f64]) -> bool {
+        if x.len() != self.n_real || self.x_build.len() != x.len() {
+            return true;
+        }
+        let (d2, dh) = x
+            .par_iter()
+            .zip(h.par_iter())
+            .zip(self.x_build.par_iter().zip(self.h_build.par_iter()))
+            .map(|((x, h), (xb, hb))| ((x - xb).norm_squared(), h - hb))
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        !(2.0 * d2.sqrt() + 2.0 * dh.max(0.0) <= self.skin)
+    }
+
+    /// Rebuild ghosts and lists for positions `x` and smoothing lengths `h` (pairs within
+    /// 2 max(h_i, h_j) + skin).
+    pub fn build(&mut self, x: &[Vector3<f64>], h: &[f64], bounds: &Boundaries) {
+        let n = x.len();
+        self.n_real = n;
+        let hmax = h.iter().cloned().fold(0.0, f64::max);
+        let range = 2.0 * hmax + self.skin;
+        // Ghosts, in source order (deterministic).
+        let per: Vec<Vec<Transform>> = x
+            .par_iter()
+            .map(|p| {
+                let mut v = Vec::new();
+                bounds.images(p, range, &mut v);
+                v
+            })
+            .collect();
+        self.ghost_src.clear();
+        self.ghost_tr.clear();
+        for (s, ts) in per.iter().enumerate() {
+            for t in ts {
+                self.ghost_src.push(s as u32);
+                self.ghost_tr.push(*t);
+            }
+        }
+        self.ghost_x.clear();
+        self.ghost_x.extend(
+            self.ghost_src
+                .iter()
+                .zip(&self.ghost_tr)
+                .map(|(&s, t)| t.apply(&x[s as usize])),
+        );
+        let all_x = |k: usize| -> &Vector3<f64> {
+            if k < n {
+                &x[k]
+            } else {
+                &self.ghost_x[k - n]
+            }
+        };
+        let all_h = |k: usize| -> f64 {
+            if k < n {
+                h[k]
+            } else {
+                h[self.ghost_src[k - n] as usize]
+            }
+        };
+        let total = n + self.ghost_src.len();
+        let pts: Vec<Vector3<f64>> = (0..total).map(|k| *all_x(k)).collect();
+        let grid = Grid::over(&pts, range.max(1e-12), 8 * total + 64);
+        // Counting sort of all points into cells.
+        let cell_of: Vec<u32> = pts
+            .par_iter()
+            .map(|p| grid.index(grid.coords(p)) as u32)
+            .collect();
+        let mut start = vec![0u32; grid.cells() + 1];
+        for &c in &cell_of {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..grid.cells() {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; total];
+        for (k, &c) in cell_of.iter().enumerate() {
+            items[fill[c as usize] as usize] = k as u32;
+            fill[c as usize] += 1;
+        }
+        let skin = self.skin;
+        const CHUNK: usize = 512;
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                let mut counts = Vec::with_capacity(b - a);
+                let mut lst = Vec::with_capacity((b - a) * 64);
+                for i in a..b {
+                    let before = lst.len();
+                    let xi = x[i];
+                    let hi = h[i];
+                    let ci = grid.coords(&xi);
+                    let lo3 = ci.map(|v| v.saturating_sub(1));
+                    let hi3 = [0, 1, 2].map(|q| (ci[q] + 1).min(grid.n[q] - 1));
+                    for cz in lo3[2]..=hi3[2] {
+                        for cy in lo3[1]..=hi3[1] {
+                            let row = grid.index([0, cy, cz]);
+                            let s = start[row + lo3[0]] as usize;
+                            let e = start[row + hi3[0] + 1] as usize;
+                            for &j in &items[s..e] {
+                                let j = j as usize;
+                                if j == i {
+                                    continue;
+                                }
+                                let rc = 2.0 * hi.max(all_h(j)) + skin;
+                                if (xi - all_x(j)).norm_squared() < rc * rc {
+                                    lst.push(j as u32);
+                                }
+                            }
+                        }
+                    }
+                    counts.push((lst.len() - before) as u32);
+                }
+                (counts, lst)
+            })
+            .collect();
+        self.offsets.clear();
+        self.offsets.reserve(n + 1);
+        self.offsets.push(0);
+        self.list.clear();
+        for (counts, lst) in &chunks {
+            for &c in counts {
+                let last = *self.offsets.last().expect("offsets start with 0");
+                self.offsets.push(last + c as usize);
+            }
+            self.list.extend_from_slice(lst);
+        }
+        self.wall_adjacent.clear();
+        for i in 0..n {
+            if self.list[self.offsets[i]..self.offsets[i + 1]]
+                .iter()
+                .any(|&j| j as usize >= n)
+            {
+                self.wall_adjacent.push(i as u32);
+            }
+        }
+        self.x_build.clear();
+        self.x_build.extend_from_slice(x);
+        self.h_build.clear();
+        self.h_build.extend_from_slice(h);
+        self.builds += 1;
+    }
+
+    /// Neighbours of real particle i.
+    #[inline]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.list[self.offsets[i]..self.offsets[i + 1]]
+    }
+}

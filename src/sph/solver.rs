@@ -1,0 +1,805 @@
+//! The solver driver: settings, the step loop (time step, neighbour rebuild and spatial sort,
+//! integrator, wall penetration, outflow, watchdog), checkpoints and field access.
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+use super::boundary::{Boundaries, OutflowRecord};
+use super::equations::{EvalCounters, Sph, WallContact};
+use super::integrate::{OdeState, Scheme, Stepper};
+use super::kernel::Dim;
+use super::neighbours::sort_permutation;
+use super::particles::Particles;
+use super::watchdog::{self, WatchdogSettings};
+use super::SphError;
+use crate::law::ConstitutiveLaw;
+
+/// How the density is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DensityMode {
+    /// Integrate the continuity equation (Eq. 11), drho_i/dt = sum_j m0 v_ij . grad W_ij.
+    /// Default: exact at free surfaces and walls, where summation underestimates.
+    #[default]
+    Continuity,
+    /// Summation density (Eq. 7), rho_i = m0 sum_j W_ij (self included).
+    Summation,
+}
+
+/// How the rate stress obtains the rate of deformation d.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RateStress {
+    /// Use d from the previous evaluation: one neighbour pass per evaluation (default; the
+    /// lag is one evaluation, O(dt), on a term that is small next to the static stress).
+    #[default]
+    Lagged,
+    /// A separate velocity-gradient pass before the law: exact, about 1.4x the cost.
+    TwoPass,
+}
+
+/// How the time step is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DtMode {
+    /// dt = min(k l / max_i(s_i + |u_i|), f_k sqrt(h_min / max |a|), dt_max), l = 2 h_min
+    /// (Eq. 25; h_min is h0 at the reference density and smaller when compressed).
+    #[default]
+    Adaptive,
+    /// A fixed requested step, s; checked against the limit by [`DtPolicy`].
+    Fixed(f64),
+}
+
+/// What to do with a fixed dt above the stability limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DtPolicy {
+    /// Use the limit instead and record a message (default).
+    #[default]
+    Reduce,
+    /// Stop with [`SphError::TimeStepTooLarge`].
+    Refuse,
+    /// Use the requested step anyway (to study instability; the watchdog is the safety net).
+    Unchecked,
+}
+
+/// Solver settings. Every default is documented in `docs/sph.md` with its reason.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    /// Dimension (3D, or 2D plane strain in x-z).
+    pub dim: Dim,
+    /// IP mass m0, kg (kg/m in 2D).
+    pub m0: f64,
+    /// Support factor: h = h_factor (m0/rho)^(1/d); 1 is Eq. 2 (about 33 neighbours in 3D).
+    pub h_factor: f64,
+    /// Smoothing lengths use max(rho, h_floor_fraction * rho_ref) so a dilute particle cannot
+    /// make the grid cells huge; rho_ref is the law's rho_0 (or the initial mean density).
+    pub h_floor_fraction: f64,
+    /// Density equation.
+    pub density: DensityMode,
+    /// Time integrator.
+    pub scheme: Scheme,
+    /// Courant number k of Eq. 25 (the paper: k <= 0.3).
+    pub courant: f64,
+    /// Factor of the acceleration limit dt <= f sqrt(h_min / max|a|) (Monaghan).
+    pub force_factor: f64,
+    /// Time-step mode.
+    pub dt: DtMode,
+    /// Policy for a fixed dt above the limit.
+    pub dt_policy: DtPolicy,
+    /// Upper bound on dt, s.
+    pub dt_max: f64,
+    /// Monaghan artificial viscosity alpha (linear term).
+    pub alpha: f64,
+    /// Monaghan artificial viscosity beta (quadratic term).
+    pub beta: f64,
+    /// Gravity vector, m/s^2.
+    pub gravity: Vector3<f64>,
+    /// Linear velocity damping, 1/s (non-physical; 0 except to prepare settled states).
+    pub damping: f64,
+    /// Verlet skin as a fraction of the interaction range 2h at the start.
+    pub skin_fraction: f64,
+    /// Correct velocity gradients with the inverse moment matrix (exact for linear fields).
+    pub gradient_correction: bool,
+    /// Rate stress mode.
+    pub rate_stress: RateStress,
+    /// Clamp densities below rho_max (1 - margin).
+    pub rho_max_margin: f64,
+    /// Watchdog limits.
+    pub watchdog: WatchdogSettings,
+    /// Skin in metres (derived at start from skin_fraction; 0 means derive).
+    pub skin: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            dim: Dim::Three,
+            m0: 0.0,
+            h_factor: 1.0,
+            h_floor_fraction: 0.5,
+            density: DensityMode::Continuity,
+            scheme: Scheme::Leapfrog,
+            courant: 0.25,
+            force_factor: 0.25,
+            dt: DtMode::Adaptive,
+            dt_policy: DtPolicy::Reduce,
+            dt_max: f64::INFINITY,
+            alpha: 0.1,
+            beta: 0.0,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            damping: 0.0,
+            skin_fraction: 0.08,
+            gradient_correction: true,
+            rate_stress: RateStress::Lagged,
+            rho_max_margin: 0.005,
+            watchdog: WatchdogSettings::default(),
+            skin: 0.0,
+        }
+    }
+}
+
+impl Settings {
+    /// Reject settings that cannot work, naming the field.
+    pub fn validate(&self) -> Result<(), SphError> {
+        let bad = |field: &'static str, value: f64, allowed: &'static str| {
+            Err(SphError::Setting {
+                field,
+                value: value.to_string(),
+                allowed,
+            })
+        };
+        if !(self.m0 > 0.0 && self.m0.is_finite()) {
+            return bad("m0", self.m0, "a positive IP mass in kg");
+        }
+        if !(self.h_factor > 0.5 && self.h_factor <= 3.0) {
+            return bad("h_factor", self.h_factor, "0.5 < h_factor <= 3");
+        }
+        if !(self.courant > 0.0 && self.courant <= 1.0) {
+            return bad("courant", self.courant, "0 < k <= 1 (the paper uses k <= 0.3)");
+        }
+        if !(self.force_factor > 0.0 && self.force_factor <= 1.0) {
+            return bad("force_factor", self.force_factor, "0 < f <= 1");
+        }
+        if let DtMode::Fixed(dt) = self.dt {
+            if !(dt > 0.0 && dt.is_finite()) {
+                return bad("dt", dt, "a positive finite time step in s");
+            }
+        }
+        if !(self.dt_max > 0.0) {
+            return bad("dt_max", self.dt_max, "a positive time step in s");
+        }
+        if !(self.alpha >= 0.0 && self.beta >= 0.0) {
+            return bad("alpha/beta", self.alpha.min(self.beta), "non-negative");
+        }
+        if !(self.damping >= 0.0) {
+            return bad("damping", self.damping, "non-negative, 1/s");
+        }
+        if !(self.skin_fraction > 0.0 && self.skin_fraction <= 1.0) {
+            return bad("skin_fraction", self.skin_fraction, "0 < fraction <= 1");
+        }
+        if !(self.rho_max_margin > 0.0 && self.rho_max_margin < 0.5) {
+            return bad("rho_max_margin", self.rho_max_margin, "0 < margin < 0.5");
+        }
+        if !(self.h_floor_fraction > 0.0 && self.h_floor_fraction <= 1.0) {
+            return bad("h_floor_fraction", self.h_floor_fraction, "0 < f <= 1");
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return bad("gravity", f64::NAN, "a finite vector in m/s^2");
+        }
+        Ok(())
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// The step taken, s.
+    pub dt: f64,
+    /// The stability limit at the start of the step, s.
+    pub dt_limit: f64,
+    /// Whether a fixed dt was reduced to the limit.
+    pub reduced: bool,
+    /// Particles removed by outflows in this step.
+    pub removed: usize,
+}
+
+/// Cumulative diagnostics of a run.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Diagnostics {
+    /// Steps taken.
+    pub steps: u64,
+    /// Neighbour-list builds.
+    pub rebuilds: u64,
+    /// Particle-steps whose density was clamped below rho_max.
+    pub density_clamps: u64,
+    /// Wall crossings repaired by reflection.
+    pub penetrations: u64,
+    /// Steps whose fixed dt was reduced to the limit.
+    pub dt_reductions: u64,
+    /// Evaluation counters.
+    pub eval: EvalCounters,
+    /// Time in integrator updates (outside evaluations), s, when timing is on.
+    pub t_integration: f64,
+    /// First few messages (dt reductions and the like), oldest first.
+    pub messages: Vec<String>,
+}
+
+/// Everything needed to continue a run exactly.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// Simulation time, s.
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Particle state.
+    pub state: Particles,
+    /// Rates at the state as the integrator stores them (None: re-evaluate).
+    pub rates: Option<Particles>,
+    /// Rate of deformation of the last evaluation (lagged rate stress).
+    pub d_prev: Vec<Matrix3<f64>>,
+    /// Positions and smoothing lengths of the last neighbour build (None: rebuild).
+    pub build: Option<(Vec<Vector3<f64>>, Vec<f64>)>,
+    /// Enabled flag of each wall.
+    pub walls_enabled: Vec<bool>,
+    /// Outflow records so far.
+    pub outflow: Vec<OutflowRecord>,
+    /// Mass that has left, kg.
+    pub mass_out: f64,
+    /// Diagnostics so far.
+    pub diagnostics: Diagnostics,
+}
+
+/// The SPH solver for a law `L` (monomorphised: no dynamic dispatch in the inner loop).
+pub struct Solver<L: ConstitutiveLaw> {
+    sph: Sph<L>,
+    state: Particles,
+    stepper: Stepper<Particles>,
+    time: f64,
+    step: u64,
+    outflow: Vec<OutflowRecord>,
+    mass_out: f64,
+    diag: Diagnostics,
+}
+
+const MAX_MESSAGES: usize = 20;
+
+impl<L: ConstitutiveLaw> Solver<L> {
+    /// Set up a solver for `particles` with `law`, `boundaries` and `settings`. Checks the
+    /// settings and the particles (finite, positive density, consistent arrays, 2D on y = 0)
+    /// before step 0.
+    pub fn new(
+        particles: Particles,
+        law: L,
+        boundaries: Boundaries,
+        settings: Settings,
+    ) -> Result<Self, SphError> {
+        settings.validate()?;
+        if !particles.consistent() {
+            return Err(SphError::Particles(
+                "field arrays have different lengths".into(),
+            ));
+        }
+        for i in 0..particles.len() {
+            if !(particles.rho[i] > 0.0 && particles.rho[i].is_finite())
+                || !particles.x[i].iter().all(|c| c.is_finite())
+                || !particles.v[i].iter().all(|c| c.is_finite())
+            {
+                return Err(SphError::Particles(format!(
+                    "particle {i} has a non-finite position/velocity or non-positive density"
+                )));
+            }
+            if settings.dim == Dim::Two && (particles.x[i][1] != 0.0 || particles.v[i][1] != 0.0)
+            {
+                return Err(SphError::Particles(format!(
+                    "particle {i}: in 2D plane strain y and v_y must be 0"
+                )));
+            }
+        }
+        if boundaries.walls.len() > 64 {
+            return Err(SphError::Boundary(format!(
+                "{} walls; at most 64 are supported",
+                boundaries.walls.len()
+            )));
+        }
+        for w in &boundaries.walls {
+            if !((w.normal.norm() - 1.0).abs() < 1e-9 && w.friction >= 0.0) {
+                return Err(SphError::Boundary(format!(
+                    "wall '{}': normal must be a unit vector and friction >= 0",
+                    w.name
+                )));
+            }
+        }
+        let rho_ref = if law.rho_0() > 0.0 {
+            law.rho_0()
+        } else {
+            particles.rho.iter().sum::<f64>() / particles.len().max(1) as f64
+        };
+        let floor = settings.h_floor_fraction * rho_ref;
+        let mut sph = Sph::new(law, settings.clone(), boundaries, floor);
+        let hmax = particles
+            .rho
+            .iter()
+            .map(|&r| sph.h_of(r))
+            .fold(0.0, f64::max);
+        if sph.s.skin <= 0.0 {
+            let h0 = if hmax > 0.0 { hmax } else { sph.h_of(rho_ref) };
+            sph.s.skin = settings.skin_fraction * 2.0 * h0;
+        }
+        sph.nl.skin = sph.s.skin;
+        for p in &sph.bounds.periodic {
+            let range = 2.0 * sph.h_of(floor) + sph.s.skin;
+            if p.hi - p.lo < range {
+                return Err(SphError::Boundary(format!(
+                    "periodic axis {}: period {} m is shorter than the interaction range {} m",
+                    p.axis,
+                    p.hi - p.lo,
+                    range
+                )));
+            }
+        }
+        let stepper = Stepper::new(settings.scheme, &particles);
+        let mut s = Solver {
+            sph,
+            state: particles,
+            stepper,
+            time: 0.0,
+            step: 0,
+            outflow: Vec::new(),
+            mass_out: 0.0,
+            diag: Diagnostics::default(),
+        };
+        s.sort_and_rebuild();
+        Ok(s)
+    }
+
+    /// Continue from a checkpoint (with the same law, boundaries and settings as the run
+    /// that wrote it). Gives the same result as the uninterrupted run.
+    pub fn from_checkpoint(
+        ck: Checkpoint,
+        law: L,
+        boundaries: Boundaries,
+        settings: Settings,
+    ) -> Result<Self, SphError> {
+        let mut s = Solver::new(ck.state.clone(), law, boundaries, settings)?;
+        // `new` sorted the particles; restore the checkpoint's order and lists.
+        s.state = ck.state;
+        for (w, &e) in s.sph.bounds.walls.iter_mut().zip(&ck.walls_enabled) {
+            w.enabled = e;
+        }
+        s.sph.update_h(&s.state);
+        s.sph.d = ck.d_prev;
+        let n = s.state.len();
+        s.sph.sigma = vec![Matrix3::zeros(); n];
+        s.sph.l = vec![Matrix3::zeros(); n];
+        s.sph.nn = vec![0; n];
+        match ck.build {
+            Some((xb, hb)) => {
+                s.sph.nl.build(&xb, &hb, &s.sph.bounds);
+            }
+            None => s.sph.rebuild(&s.state),
+        }
+        s.stepper = Stepper::new(s.sph.s.scheme, &s.state);
+        if let Some(r) = &ck.rates {
+            s.stepper.set_rates(r);
+        }
+        s.time = ck.time;
+        s.step = ck.step;
+        s.outflow = ck.outflow;
+        s.mass_out = ck.mass_out;
+        s.diag = ck.diagnostics;
+        Ok(s)
+    }
+
+    /// A checkpoint of the current state.
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            time: self.time,
+            step: self.step,
+            state: self.state.clone(),
+            rates: self.stepper.rates().cloned(),
+            d_prev: self.sph.d.clone(),
+            build: Some((self.sph.nl.x_build.clone(), self.sph.nl.h_build.clone())),
+            walls_enabled: self.sph.bounds.walls.iter().map(|w| w.enabled).collect(),
+            outflow: self.outflow.clone(),
+            mass_out: self.mass_out,
+            diagnostics: self.diag.clone(),
+        }
+    }
+
+    fn sort_and_rebuild(&mut self) {
+        // Wrap periodic coordinates, order particles by cell, rebuild lists.
+        let b = &self.sph.bounds;
+        if !b.periodic.is_empty() {
+            for x in self.state.x.iter_mut() {
+                b.wrap(x);
+            }
+        }
+        self.sph.update_h(&self.state);
+        let hmax = self.sph.h.iter().cloned().fold(0.0, f64::max);
+        let perm = sort_permutation(&self.state.x, 2.0 * hmax + self.sph.s.skin);
+        if perm.iter().enumerate().any(|(k, &p)| k != p) {
+            self.state.permute(&perm);
+            self.stepper.permute(&perm);
+            self.sph.permute(&perm);
+        }
+        self.sph.rebuild(&self.state);
+        self.diag.rebuilds = self.sph.nl.builds;
+    }
+
+    fn note(&mut self, m: String) {
+        if self.diag.messages.len() < MAX_MESSAGES {
+            self.diag.messages.push(m);
+        }
+    }
+
+    /// The stability limit of the time step for the current state (Eq. 25 plus the
+    /// acceleration limit), s.
+    pub fn dt_limit(&self) -> f64 {
+        let law = &self.sph.law;
+        let cap = self.sph.rho_cap();
+        let p = &self.state;
+        let (cmax, hmin) = (0..p.len())
+            .into_par_iter()
+            .map(|i| {
+                let r = p.rho[i].min(cap);
+                (law.sound_speed(r) + p.v[i].norm(), self.sph.h_of(p.rho[i]))
+            })
+            .reduce(
+                || (0.0f64, f64::INFINITY),
+                |a, b| (a.0.max(b.0), a.1.min(b.1)),
+            );
+        let s = &self.sph.s;
+        let mut dt = s.dt_max;
+        if cmax > 0.0 {
+            dt = dt.min(s.courant * 2.0 * hmin / cmax);
+        }
+        if let Some(f) = self.stepper.rates() {
+            let amax = f.v.par_iter().map(|a| a.norm()).reduce(|| 0.0, f64::max);
+            if amax > 0.0 {
+                dt = dt.min(s.force_factor * (hmin / amax).sqrt());
+            }
+        }
+        dt
+    }
+
+    /// Advance one step.
+    pub fn step(&mut self) -> Result<StepInfo, SphError> {
+        if self.state.is_empty() {
+            return Err(SphError::Particles("no particles left".into()));
+        }
+        let timing = self.sph.timing;
+        let t_eval0 = self.sph.counters.t_interactions + self.sph.counters.t_neighbours;
+        let wall0 = timing.then(std::time::Instant::now);
+        // Rebuild and sort between steps, where reordering is cheap and safe.
+        self.sph.update_h(&self.state);
+        if self.sph.nl.needs_rebuild(&self.state.x, &self.sph.h) {
+            self.sort_and_rebuild();
+        }
+        if !self.stepper.has_rates() {
+            let dt0 = match self.sph.s.dt {
+                DtMode::Fixed(dt) => dt,
+                DtMode::Adaptive => self.dt_limit(),
+            };
+            self.stepper
+                .ensure_rates(&mut self.sph, self.time, dt0, &mut self.state)?;
+        }
+        let limit = self.dt_limit();
+        let mut info = StepInfo {
+            dt_limit: limit,
+            ..Default::default()
+        };
+        let mut dt_note = None;
+        info.dt = match self.sph.s.dt {
+            DtMode::Adaptive => limit,
+            DtMode::Fixed(dt) if dt <= limit => dt,
+            DtMode::Fixed(dt) => match self.sph.s.dt_policy {
+                DtPolicy::Refuse => {
+                    return Err(SphError::TimeStepTooLarge {
+                        requested: dt,
+                        limit,
+                        time: self.time,
+                    })
+                }
+                DtPolicy::Reduce => {
+                    info.reduced = true;
+                    self.diag.dt_reductions += 1;
+                    self.note(format!(
+                        "t = {:.6e} s: requested dt {dt:.3e} s exceeds the stability limit {limit:.3e} s; using the limit",
+                        self.time
+                    ));
+                    limit
+                }
+                DtPolicy::Unchecked => {
+                    dt_note = Some(format!(
+                        "the fixed dt {dt:.3e} s exceeds the stability limit {limit:.3e} s (dt_policy = unchecked)"
+                    ));
+                    dt
+                }
+            },
+        };
+        let clamps0 = self.sph.counters.law.density;
+        let _ = clamps0;
+        let dc0 = self.sph.counters.density_clamped;
+        self.stepper
+            .step(&mut self.sph, self.time, info.dt, &mut self.state)?;
+        self.diag.density_clamps += self.sph.counters.density_clamped - dc0;
+        self.time += info.dt;
+        self.step += 1;
+        self.repair_penetrations();
+        info.removed = self.apply_outflow();
+        if let Err(d) = watchdog::check(
+            &self.state,
+            &self.sph.s.watchdog,
+            self.sph.law.rho_max(),
+            self.time,
+            self.step,
+            dt_note,
+        ) {
+            let mut ck = self.checkpoint();
+            ck.state = self.stepper.start_state().clone();
+            ck.time = self.time - info.dt;
+            ck.step = self.step - 1;
+            ck.rates = None;
+            ck.build = None;
+            return Err(SphError::Unstable {
+                diagnosis: d,
+                checkpoint: Box::new(ck),
+            });
+        }
+        self.diag.steps = self.step;
+        self.diag.rebuilds = self.sph.nl.builds;
+        self.diag.eval = self.sph.counters.clone();
+        if let Some(w0) = wall0 {
+            let t_eval = self.sph.counters.t_interactions + self.sph.counters.t_neighbours - t_eval0;
+            self.diag.t_integration += w0.elapsed().as_secs_f64() - t_eval;
+        }
+        Ok(info)
+    }
+
+    /// Reflect particles that crossed a wall within its extent during the last step (they
+    /// were on the material side at its start): position mirrored back, normal velocity
+    /// reversed.
+    fn repair_penetrations(&mut self) {
+        let walls = &self.sph.bounds.walls;
+        if walls.is_empty() {
+            return;
+        }
+        let y0 = self.stepper.start_state();
+        let mut count = 0;
+        for w in walls.iter().filter(|w| w.enabled) {
+            for i in 0..self.state.len() {
+                let d = w.distance(&self.state.x[i]);
+                if d < 0.0 && i < y0.len() && w.distance(&y0.x[i]) >= 0.0 && w.covers(&self.state.x[i]) {
+                    self.state.x[i] -= w.normal * (2.0 * d);
+                    let vn = self.state.v[i].dot(&w.normal);
+                    if vn < 0.0 {
+                        self.state.v[i] -= w.normal * (2.0 * vn);
+                    }
+                    count += 1;
+                }
+            }
+        }
+        if count > 0 {
+            self.diag.penetrations += count;
+            // The stored rates belong to the unrepaired state; for these few particles the
+            // error is one step of their wall force. Keep them (a re-evaluation per repair
+            // would double the cost of impacts).
+        }
+    }
+
+    /// Remove particles that left through an outflow; returns how many.
+    fn apply_outflow(&mut self) -> usize {
+        let of = &self.sph.bounds.outflow;
+        if of.is_empty() {
+            return 0;
+        }
+        let gone: Vec<bool> = self
+            .state
+            .x
+            .par_iter()
+            .map(|x| of.iter().any(|o| o.has_left(x)))
+            .collect();
+        let removed = gone.iter().filter(|&&g| g).count();
+        if removed == 0 {
+            return 0;
+        }
+        let m0 = self.sph.s.m0;
+        let mut keep = Vec::with_capacity(self.state.len() - removed);
+        for (i, &g) in gone.iter().enumerate() {
+            if g {
+                self.outflow.push(OutflowRecord {
+                    time: self.time,
+                    id: self.state.id[i],
+                    mass: m0,
+                    momentum: self.state.v[i] * m0,
+                    position: self.state.x[i],
+                });
+                self.mass_out += m0;
+            } else {
+                keep.push(i);
+            }
+        }
+        self.state.permute(&keep);
+        self.stepper.permute(&keep);
+        self.sph.permute(&keep);
+        // Indices changed: lists must be rebuilt before the next evaluation.
+        self.sort_and_rebuild();
+        removed
+    }
+
+    /// Run until `t_end` (the last step is shortened to land on it).
+    pub fn run_until(&mut self, t_end: f64) -> Result<(), SphError> {
+        while self.time < t_end * (1.0 - 1e-12) {
+            let saved = self.sph.s.dt_max;
+            let rest = t_end - self.time;
+            if self.dt_limit() > rest || matches!(self.sph.s.dt, DtMode::Fixed(d) if d > rest) {
+                self.sph.s.dt_max = rest;
+                if let DtMode::Fixed(d) = self.sph.s.dt {
+                    self.sph.s.dt = DtMode::Fixed(d.min(rest));
+                    let r = self.step();
+                    self.sph.s.dt = DtMode::Fixed(d);
+                    self.sph.s.dt_max = saved;
+                    r?;
+                    continue;
+                }
+            }
+            let r = self.step();
+            self.sph.s.dt_max = saved;
+            r?;
+        }
+        Ok(())
+    }
+
+    /// Run steps while `cond(self)` holds, at most `max_steps`; returns the steps taken.
+    pub fn run_while(
+        &mut self,
+        max_steps: u64,
+        mut cond: impl FnMut(&Self) -> bool,
+    ) -> Result<u64, SphError> {
+        let mut k = 0;
+        while k < max_steps && cond(self) {
+            self.step()?;
+            k += 1;
+        }
+        Ok(k)
+    }
+
+    /// Re-evaluate the rates at the current state (after changing it from outside).
+    pub fn refresh(&mut self) -> Result<(), SphError> {
+        self.stepper.invalidate();
+        self.sph.update_h(&self.state);
+        if self.sph.nl.needs_rebuild(&self.state.x, &self.sph.h) {
+            self.sort_and_rebuild();
+        }
+        let dt = self.dt_limit();
+        self.stepper
+            .ensure_rates(&mut self.sph, self.time, dt, &mut self.state)
+    }
+
+    /// The particle state (positions, velocities, densities, strains, ids).
+    pub fn particles(&self) -> &Particles {
+        &self.state
+    }
+
+    /// Mutable particle state; the stored rates are dropped (re-evaluated on the next step).
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        self.stepper.invalidate();
+        &mut self.state
+    }
+
+    /// Simulation time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Settings in use (with the derived skin).
+    pub fn settings(&self) -> &Settings {
+        &self.sph.s
+    }
+
+    /// The law.
+    pub fn law(&self) -> &L {
+        &self.sph.law
+    }
+
+    /// Boundaries.
+    pub fn boundaries(&self) -> &Boundaries {
+        &self.sph.bounds
+    }
+
+    /// Enable or disable a wall (e.g. open a gate); returns false if there is no such wall.
+    pub fn set_wall_enabled(&mut self, name: &str, enabled: bool) -> bool {
+        let Some(k) = self.sph.bounds.wall_index(name) else {
+            return false;
+        };
+        self.sph.bounds.walls[k].enabled = enabled;
+        // Ghosts change: force a rebuild and a re-evaluation.
+        self.sph.nl.x_build.clear();
+        self.stepper.invalidate();
+        true
+    }
+
+    /// Rates at the current state (accelerations in `v`, density rates in `rho`, strain
+    /// rates in `e`), if evaluated.
+    pub fn rates(&self) -> Option<&Particles> {
+        self.stepper.rates()
+    }
+
+    /// Stress of each particle from the last evaluation, Pa, compression positive.
+    pub fn stress(&self) -> &[Matrix3<f64>] {
+        &self.sph.sigma
+    }
+
+    /// Velocity gradient l = grad u of each particle from the last evaluation, 1/s.
+    pub fn velocity_gradient(&self) -> &[Matrix3<f64>] {
+        &self.sph.l
+    }
+
+    /// Rate of deformation d = (l + l^T)/2 from the last evaluation, 1/s.
+    pub fn rate_of_deformation(&self) -> &[Matrix3<f64>] {
+        &self.sph.d
+    }
+
+    /// Smoothing lengths h_i of the current state, m.
+    pub fn smoothing_lengths(&self) -> Vec<f64> {
+        self.state.rho.iter().map(|&r| self.sph.h_of(r)).collect()
+    }
+
+    /// Neighbours within 2h of each particle in the last evaluation.
+    pub fn neighbour_counts(&self) -> &[u32] {
+        &self.sph.nn
+    }
+
+    /// Wall forces per particle and wall from the last evaluation.
+    pub fn wall_contacts(&self) -> &[WallContact] {
+        &self.sph.contacts
+    }
+
+    /// Total force of wall `k` on the material (normal plus friction), N.
+    pub fn wall_force(&self, k: usize) -> Vector3<f64> {
+        let n = self.sph.bounds.walls[k].normal;
+        self.sph
+            .contacts
+            .iter()
+            .filter(|c| c.wall as usize == k)
+            .fold(Vector3::zeros(), |a, c| a + n * c.normal_force + c.friction)
+    }
+
+    /// Outflow records so far.
+    pub fn outflow(&self) -> &[OutflowRecord] {
+        &self.outflow
+    }
+
+    /// Mass removed by outflows so far.
+    pub fn mass_out(&self) -> f64 {
+        self.mass_out
+    }
+
+    /// Mass in the domain.
+    pub fn mass_in(&self) -> f64 {
+        self.state.total_mass(self.sph.s.m0)
+    }
+
+    /// Diagnostics so far.
+    pub fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    /// Measure time spent in neighbour search, interactions and integration (adds two clock
+    /// reads per evaluation).
+    pub fn set_timing(&mut self, on: bool) {
+        self.sph.timing = on;
+    }
+
+    /// Neighbour-list entries (including the skin) and ghosts.
+    pub fn list_sizes(&self) -> (usize, usize) {
+        (self.sph.nl.entries(), self.sph.nl.n_ghosts())
+    }
+}
