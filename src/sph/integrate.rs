@@ -12,6 +12,8 @@ pub trait OdeState: Clone + Send {
     fn set_lincomb(&mut self, base: &Self, terms: &[(f64, &Self)]);
     /// positions += c * (acceleration slot of f). Used by the leapfrog position update.
     fn add_position_kick(&mut self, f: &Self, c: f64);
+    /// In a rates object: set the position-rate slot to the velocity of state `y`.
+    fn set_position_rate_from(&mut self, y: &Self);
     /// self = o (reusing storage).
     fn copy_from(&mut self, o: &Self);
     /// Reorder (and possibly shrink): new[k] = old[perm[k]].
@@ -177,6 +179,9 @@ impl<S: OdeState> Stepper<S> {
                 y.set_lincomb(&self.y0, &[(0.5 * dt, &self.k0), (0.5 * dt, k1)]);
                 sys.project(t + dt, y);
                 std::mem::swap(&mut self.k0, k1);
+                // The rates were evaluated at the predicted velocity; the next position
+                // update must use the corrected one (else it is not velocity Verlet).
+                self.k0.set_position_rate_from(y);
             }
             Scheme::Rk4 => {
                 let [k2, k3, k4] = &mut self.k;

@@ -193,9 +193,13 @@ pub fn invert_moment(m: &Matrix3<f64>, dim: Dim) -> Option<Matrix3<f64>> {
         }
         Dim::Three => {}
     }
-    // A full neighbourhood gives det ~ 1; below 0.05 the particle is at an edge or corner
-    // with very few neighbours and the correction would amplify noise.
-    if a.determinant() < 0.05 {
+    // M ~ I in a full neighbourhood and ~ I/2, I/4, I/8 at a face, edge or corner (still
+    // well conditioned). Refuse only a nearly empty (mean diagonal < 0.02) or nearly
+    // degenerate one (det / mean^d < 0.05: neighbours almost on a line or plane), where the
+    // correction would amplify noise.
+    let n = dim.n() as i32;
+    let mean = (a.trace() - (3 - n) as f64) / n as f64;
+    if !(mean > 0.02) || a.determinant() < 0.05 * mean.powi(n) {
         return None;
     }
     a.try_inverse()

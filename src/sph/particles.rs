@@ -171,6 +171,10 @@ impl OdeState for Particles {
             .for_each(|(x, a)| *x += a * c);
     }
 
+    fn set_position_rate_from(&mut self, y: &Self) {
+        self.x.clone_from(&y.v);
+    }
+
     fn copy_from(&mut self, o: &Self) {
         self.x.clone_from(&o.x);
         self.v.clone_from(&o.v);
