@@ -245,8 +245,12 @@ pub struct Checkpoint {
     pub walls_enabled: Vec<bool>,
     /// Outflow records so far.
     pub outflow: Vec<OutflowRecord>,
-    /// Mass that has left, kg.
-    pub mass_out: f64,
+    /// Particles that have left.
+    pub particles_out: u64,
+    /// Verlet skin in use, m (derived at the start of the original run).
+    pub skin: f64,
+    /// Density floor of the smoothing length, kg/m^3.
+    pub rho_h_floor: f64,
     /// Diagnostics so far.
     pub diagnostics: Diagnostics,
 }
@@ -259,7 +263,7 @@ pub struct Solver<L: ConstitutiveLaw> {
     time: f64,
     step: u64,
     outflow: Vec<OutflowRecord>,
-    mass_out: f64,
+    n_out: u64,
     diag: Diagnostics,
 }
 
@@ -347,7 +351,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
             time: 0.0,
             step: 0,
             outflow: Vec::new(),
-            mass_out: 0.0,
+            n_out: 0,
             diag: Diagnostics::default(),
         };
         s.sort_and_rebuild();
@@ -368,6 +372,9 @@ impl<L: ConstitutiveLaw> Solver<L> {
         for (w, &e) in s.sph.bounds.walls.iter_mut().zip(&ck.walls_enabled) {
             w.enabled = e;
         }
+        s.sph.s.skin = ck.skin;
+        s.sph.nl.skin = ck.skin;
+        s.sph.rho_h_floor = ck.rho_h_floor;
         s.sph.update_h(&s.state);
         s.sph.d = ck.d_prev;
         let n = s.state.len();
@@ -387,7 +394,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
         s.time = ck.time;
         s.step = ck.step;
         s.outflow = ck.outflow;
-        s.mass_out = ck.mass_out;
+        s.n_out = ck.particles_out;
         s.diag = ck.diagnostics;
         Ok(s)
     }
@@ -403,7 +410,9 @@ impl<L: ConstitutiveLaw> Solver<L> {
             build: Some((self.sph.nl.x_build.clone(), self.sph.nl.h_build.clone())),
             walls_enabled: self.sph.bounds.walls.iter().map(|w| w.enabled).collect(),
             outflow: self.outflow.clone(),
-            mass_out: self.mass_out,
+            particles_out: self.n_out,
+            skin: self.sph.s.skin,
+            rho_h_floor: self.sph.rho_h_floor,
             diagnostics: self.diag.clone(),
         }
     }
@@ -616,7 +625,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
                     momentum: self.state.v[i] * m0,
                     position: self.state.x[i],
                 });
-                self.mass_out += m0;
+                self.n_out += 1;
             } else {
                 keep.push(i);
             }
@@ -777,9 +786,14 @@ impl<L: ConstitutiveLaw> Solver<L> {
         &self.outflow
     }
 
-    /// Mass removed by outflows so far.
+    /// Mass removed by outflows so far (particles out times m0).
     pub fn mass_out(&self) -> f64 {
-        self.mass_out
+        self.n_out as f64 * self.sph.s.m0
+    }
+
+    /// Number of particles removed by outflows so far.
+    pub fn particles_out(&self) -> u64 {
+        self.n_out
     }
 
     /// Mass in the domain.
