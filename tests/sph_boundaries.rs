@@ -1,4 +1,5 @@
 //! Boundaries: outflow records mass, momentum and time; Coulomb wall friction decelerates a
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! sliding block at mu_w g and then holds it (stick); a checkpointed run resumes to the same
 //! result bit for bit.
 
@@ -45,7 +46,10 @@ fn outflow_removes_particles_and_records_mass_momentum_and_time() {
         t_prev = s.time();
         s.step().expect("step");
     }
-    assert!(s.particles().is_empty(), "all particles must have left by {t_prev} s");
+    assert!(
+        s.particles().is_empty(),
+        "all particles must have left by {t_prev} s"
+    );
     let rec = s.outflow();
     assert_eq!(rec.len(), n0);
     for r in rec {
@@ -54,7 +58,12 @@ fn outflow_removes_particles_and_records_mass_momentum_and_time() {
         // removal happens at the end of the crossing step, within one step (~1e-5 s, and
         // the record must not precede the crossing).
         let t_cross = (2.0 * (z0 - z_exit) / G).sqrt();
-        assert!(r.time >= t_cross - 1e-9 && r.time < t_cross + 1e-4, "id {}: {} vs {t_cross}", r.id, r.time);
+        assert!(
+            r.time >= t_cross - 1e-9 && r.time < t_cross + 1e-4,
+            "id {}: {} vs {t_cross}",
+            r.id,
+            r.time
+        );
         assert_eq!(r.mass, m0);
         assert!((r.momentum[2] + m0 * G * r.time).abs() < 1e-9 * m0 * G * r.time);
         assert!(r.position[2] < z_exit);
@@ -139,7 +148,10 @@ fn coulomb_wall_friction_decelerates_at_mu_g_then_sticks() {
     // Frictionless reference: no deceleration at all.
     let (series0, _) = slide(0.0, v0, 0.3 * t_stop);
     let last = series0.last().expect("steps").1;
-    assert!((last - v0).abs() < 1e-3 * v0, "frictionless wall slowed the block: {last}");
+    assert!(
+        (last - v0).abs() < 1e-3 * v0,
+        "frictionless wall slowed the block: {last}"
+    );
 }
 
 #[test]
@@ -195,5 +207,8 @@ fn a_resumed_run_equals_the_uninterrupted_one() {
     // Bitwise equal state (compared field by field to keep failure messages short).
     let (a, b) = (second.particles(), full.particles());
     assert_eq!(a.id, b.id, "particle order differs");
-    assert!(a.x == b.x && a.v == b.v && a.rho == b.rho && a.e == b.e, "states differ");
+    assert!(
+        a.x == b.x && a.v == b.v && a.rho == b.rho && a.e == b.e,
+        "states differ"
+    );
 }

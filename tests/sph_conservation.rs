@@ -1,4 +1,5 @@
 //! Conservation: total mass exact, linear momentum to round-off in a periodic box without
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! walls and gravity, angular momentum drift bounded for a free rotating cluster; a uniform
 //! state at rest stays at rest with periodic images and with mirror walls (the ghosts
 //! complete every neighbourhood, corners included).
@@ -13,7 +14,11 @@ use rand_chacha::ChaCha8Rng;
 fn periodic_box(l: f64) -> Boundaries {
     Boundaries {
         periodic: (0..3)
-            .map(|axis| Periodic { axis, lo: 0.0, hi: l })
+            .map(|axis| Periodic {
+                axis,
+                lo: 0.0,
+                hi: l,
+            })
             .collect(),
         ..Default::default()
     }
@@ -124,13 +129,16 @@ fn angular_momentum_drift_is_bounded_for_a_free_cluster() {
     }
     let m0 = 1500.0 * dx * dx * dx;
     let l0 = p.angular_momentum(m0);
-    let mut s = Solver::new(p, law, Boundaries::none(), Settings { m0, ..settings })
-        .expect("setup");
+    let mut s =
+        Solver::new(p, law, Boundaries::none(), Settings { m0, ..settings }).expect("setup");
     for _ in 0..200 {
         s.step().expect("step");
     }
     let drift = (s.particles().angular_momentum(m0) - l0).norm() / l0.norm();
-    assert!(drift < 1e-2, "angular momentum drift with shear stress {drift}");
+    assert!(
+        drift < 1e-2,
+        "angular momentum drift with shear stress {drift}"
+    );
 }
 
 /// A uniform pre-compressed state at rest, no gravity: every neighbourhood is complete
@@ -153,7 +161,10 @@ fn uniform_state_stays_at_rest(bounds: Boundaries, n: usize, dx: f64) {
     // Acceleration scale P / (rho dx) ~ 4e4 m/s^2; round-off ~1e-12 of it.
     let scale = law.pressure(rho) / (rho * dx);
     let amax = f.v.iter().map(|a| a.norm()).fold(0.0, f64::max);
-    assert!(amax < 1e-10 * scale, "max acceleration {amax} vs scale {scale}");
+    assert!(
+        amax < 1e-10 * scale,
+        "max acceleration {amax} vs scale {scale}"
+    );
 }
 
 #[test]

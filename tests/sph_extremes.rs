@@ -1,4 +1,5 @@
 //! Extremes: near rho_max, free fall, high impact speed, coarse and fine resolution, and a
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! step far above the stability limit. Each case either completes with bounded errors or
 //! stops with its diagnosis; the test states which and checks it.
 
@@ -52,12 +53,21 @@ fn free_fall_is_exact_and_ballistic() {
     }
     // Particles without neighbours move ballistically as well.
     let mut p = Particles::new();
-    p.push(Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 2.0), rho);
+    p.push(
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(1.0, 0.0, 2.0),
+        rho,
+    );
     p.push(Vector3::new(1.0, 0.0, 0.0), Vector3::zeros(), rho);
     let mut s = Solver::new(p, law, Boundaries::none(), settings2d(dx, rho)).expect("setup");
     s.run_until(0.1).expect("ballistic");
     let q = &s.particles().x;
-    let lone = s.particles().id.iter().position(|&id| id == 0).expect("id 0");
+    let lone = s
+        .particles()
+        .id
+        .iter()
+        .position(|&id| id == 0)
+        .expect("id 0");
     let expect = Vector3::new(0.1, 0.0, 0.2 - 0.5 * G * 0.01);
     assert!((q[lone] - expect).norm() < 1e-12);
     assert_eq!(s.diagnostics().eval.ballistic_last, 2);
@@ -94,8 +104,14 @@ fn high_speed_impact_near_rho_max_completes_bounded() {
     let p = s.particles();
     let law = s.law();
     let cap = law.rho_max() * (1.0 - s.settings().rho_max_margin);
-    assert!(peak <= cap && peak > 1555.0, "peak density {peak}, cap {cap}");
-    assert!(p.x.iter().all(|x| x[2] >= 0.0), "a particle passed the floor");
+    assert!(
+        peak <= cap && peak > 1555.0,
+        "peak density {peak}, cap {cap}"
+    );
+    assert!(
+        p.x.iter().all(|x| x[2] >= 0.0),
+        "a particle passed the floor"
+    );
     assert_eq!(p.len(), 64);
     let m0 = s.settings().m0;
     let ke0 = 0.5 * m0 * 64.0 * speed * speed;
@@ -109,7 +125,10 @@ trait Finite {
 }
 impl Finite for Particles {
     fn iter_finite(&self) -> bool {
-        self.x.iter().chain(self.v.iter()).all(|v| v.iter().all(|c| c.is_finite()))
+        self.x
+            .iter()
+            .chain(self.v.iter())
+            .all(|v| v.iter().all(|c| c.is_finite()))
             && self.rho.iter().all(|r| r.is_finite())
     }
 }
@@ -219,7 +238,11 @@ fn a_step_far_above_the_limit_stops_with_a_diagnosis_or_is_refused_or_reduced() 
                 diagnosis.quantity,
                 Quantity::Speed | Quantity::Velocity | Quantity::Position | Quantity::Density
             ));
-            assert!(diagnosis.cause.contains("stability limit"), "{}", diagnosis.cause);
+            assert!(
+                diagnosis.cause.contains("stability limit"),
+                "{}",
+                diagnosis.cause
+            );
             assert!(checkpoint.state.iter_finite());
             assert_eq!(checkpoint.state.len(), 64);
             assert!(checkpoint.time < diagnosis.time);

@@ -1,4 +1,5 @@
 //! Integrators alone, on oscillators with analytic solutions: Euler, leapfrog and RK4 show
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! their orders 1, 2 and 4 (STYLE.md: each scheme tested on a harmonic oscillator before it
 //! meets SPH).
 
@@ -90,7 +91,8 @@ fn error(scheme: Scheme, steps: usize, z: f64) -> f64 {
     let mut st = Stepper::new(scheme, &y);
     let dt = t_end / steps as f64;
     for k in 0..steps {
-        st.step(&mut sys, k as f64 * dt, dt, &mut y).expect("no error");
+        st.step(&mut sys, k as f64 * dt, dt, &mut y)
+            .expect("no error");
     }
     let e = exact(w, z, t_end);
     ((y.x - e.x).powi(2) + (y.v - e.v).powi(2) / (w * w) + (y.q - e.q).powi(2)).sqrt()
@@ -109,7 +111,11 @@ fn harmonic_oscillator_orders() {
     // Undamped (leapfrog is velocity Verlet here) and damped (velocity-dependent force and a
     // state-dependent first-order slot: the PEC form of the leapfrog must stay second order).
     for z in [0.0, 0.1] {
-        for (scheme, n0) in [(Scheme::Euler, 400), (Scheme::Leapfrog, 50), (Scheme::Rk4, 25)] {
+        for (scheme, n0) in [
+            (Scheme::Euler, 400),
+            (Scheme::Leapfrog, 50),
+            (Scheme::Rk4, 25),
+        ] {
             let p = observed_order(scheme, z, n0);
             let expect = scheme.order() as f64;
             // Asymptotic regime: within 0.15 of the formal order.
@@ -143,5 +149,8 @@ fn leapfrog_conserves_oscillator_energy_over_long_times() {
     }
     // Velocity Verlet conserves v^2 + w^2 x^2 (1 - (w dt)^2/4) exactly, so the energy error
     // is bounded by (w dt)^2 / 4 ~ 0.4 % and does not grow.
-    assert!(worst < (w * dt).powi(2) / 4.0 * (1.0 + 1e-6), "energy error {worst}");
+    assert!(
+        worst < (w * dt).powi(2) / 4.0 * (1.0 + 1e-6),
+        "energy error {worst}"
+    );
 }

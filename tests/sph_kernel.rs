@@ -1,4 +1,5 @@
 //! Kernel checks (PHYSICS.md section 2, Eqs. 3, 5, 6, 9).
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 
 use grainsph::sph::kernel::{
     gradient, gradient_corrected, interpolate, interpolate_shepard, moment_matrix,
@@ -76,7 +77,10 @@ fn kernel_gradient_has_zero_mean_and_unit_first_moment() {
                 }
             }
         }
-        assert!(g.norm() < 1e-12 * k.w(0.0, h) / h, "{d:?}: lattice sum of grad W = {g}");
+        assert!(
+            g.norm() < 1e-12 * k.w(0.0, h) / h,
+            "{d:?}: lattice sum of grad W = {g}"
+        );
     }
 }
 
@@ -91,7 +95,10 @@ fn kernel_derivative_matches_finite_differences() {
             let fd = (k.w(r + e, h) - k.w(r - e, h)) / (2.0 * e);
             let an = k.dw_over_r(r, h) * r;
             // Central differences: error ~ e^2 W''' ~ 1e-12 relative.
-            assert!((fd - an).abs() < 1e-7 * k.w(0.0, h) / h, "{d:?} q = {q}: {fd} vs {an}");
+            assert!(
+                (fd - an).abs() < 1e-7 * k.w(0.0, h) / h,
+                "{d:?} q = {q}: {fd} vs {an}"
+            );
         }
     }
 }
@@ -126,13 +133,19 @@ fn linear_fields_are_reproduced_in_the_interior() {
     let grad = Vector3::new(0.3, -1.2, 2.5);
     let f: Vec<f64> = xs.iter().map(|x| 1.5 + grad.dot(x)).collect();
     let centre = Vector3::repeat(4.0 * dx);
-    let ic = xs.iter().position(|x| (x - centre).norm() < 1e-12).expect("centre");
+    let ic = xs
+        .iter()
+        .position(|x| (x - centre).norm() < 1e-12)
+        .expect("centre");
     // Shepard interpolation: exact for a linear field where the neighbourhood is
     // point-symmetric (the lattice interior), to round-off.
     for off in [Vector3::zeros(), Vector3::new(0.5, 0.5, 0.5) * dx] {
         let x = centre + off;
         let v = interpolate_shepard(&k, &x, h, &xs, &vol, &f);
-        assert!((v - (1.5 + grad.dot(&x))).abs() < 1e-12, "Shepard at {x}: {v}");
+        assert!(
+            (v - (1.5 + grad.dot(&x))).abs() < 1e-12,
+            "Shepard at {x}: {v}"
+        );
     }
     // Plain interpolant: the lattice sum of V W differs from 1 by the quadrature error of
     // the lattice (well below 1 % for h = 1.2 dx); the plain value carries that factor.

@@ -1,4 +1,5 @@
 //! Kinematics: rigid motions give zero strain and stress; homogeneous compression and shear
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! reproduce the analytic Almansi strain E = (I - F^-T F^-1)/2 (PHYSICS.md section 4).
 
 use grainsph::sph::testing::{StateEquationLaw, ZeroStress};
@@ -34,8 +35,13 @@ fn rigid_translation_and_rotation_give_zero_strain_and_stress() {
     for i in 0..p.len() {
         p.v[i] = u + omega.cross(&(p.x[i] - c));
     }
-    let mut s = Solver::new(p, law, Boundaries::none(), free_settings(rho * dx * dx * dx))
-        .expect("setup");
+    let mut s = Solver::new(
+        p,
+        law,
+        Boundaries::none(),
+        free_settings(rho * dx * dx * dx),
+    )
+    .expect("setup");
     s.refresh().expect("evaluate");
     let f = s.rates().expect("rates").clone();
     // Scale of a velocity gradient here: |omega| ~ 6 1/s; round-off of the sums ~1e-12.
@@ -44,7 +50,11 @@ fn rigid_translation_and_rotation_give_zero_strain_and_stress() {
         // Everywhere, free surface and corners included (corrected gradient).
         let d = s.rate_of_deformation()[i];
         assert!(d.norm() < tol, "particle {i}: |d| = {}", d.norm());
-        assert!(f.e[i].norm() < tol, "particle {i}: |dE/dt| = {}", f.e[i].norm());
+        assert!(
+            f.e[i].norm() < tol,
+            "particle {i}: |dE/dt| = {}",
+            f.e[i].norm()
+        );
         // Rigid motion: v_ij . r_ij = 0 pairwise, so the density rate vanishes.
         assert!(f.rho[i].abs() < 1e-9 * rho * omega.norm());
         let l = s.velocity_gradient()[i];
@@ -59,8 +69,13 @@ fn rigid_translation_and_rotation_give_zero_strain_and_stress() {
     for v in p.v.iter_mut() {
         *v = u;
     }
-    let mut s = Solver::new(p, law, Boundaries::none(), free_settings(rho * dx * dx * dx))
-        .expect("setup");
+    let mut s = Solver::new(
+        p,
+        law,
+        Boundaries::none(),
+        free_settings(rho * dx * dx * dx),
+    )
+    .expect("setup");
     for _ in 0..200 {
         s.step().expect("step");
     }
@@ -76,8 +91,13 @@ fn rigid_translation_and_rotation_give_zero_strain_and_stress() {
         p.v[i] = omega.cross(&(p.x[i] - c));
         p.e[i] = e0;
     }
-    let mut s = Solver::new(p, law, Boundaries::none(), free_settings(rho * dx * dx * dx))
-        .expect("setup");
+    let mut s = Solver::new(
+        p,
+        law,
+        Boundaries::none(),
+        free_settings(rho * dx * dx * dx),
+    )
+    .expect("setup");
     s.refresh().expect("evaluate");
     let w = Matrix3::new(
         0.0, -omega[2], omega[1], omega[2], 0.0, -omega[0], -omega[1], omega[0], 0.0,
@@ -105,8 +125,7 @@ fn homogeneous(lgrad: Matrix3<f64>, t_end: f64) {
         dt: DtMode::Fixed(t_end / 200.0),
         ..free_settings(rho * dx * dx * dx)
     };
-    let mut s = Solver::new(p, ZeroStress { c: 1.0 }, Boundaries::none(), settings)
-        .expect("setup");
+    let mut s = Solver::new(p, ZeroStress { c: 1.0 }, Boundaries::none(), settings).expect("setup");
     s.run_until(t_end).expect("run");
     let f = Matrix3::identity() + lgrad * t_end;
     let fi = f.try_inverse().expect("invertible");
@@ -127,13 +146,12 @@ fn homogeneous(lgrad: Matrix3<f64>, t_end: f64) {
     // lattice moment M = I within 3 % for h = dx in 3D (also after the affine distortion of
     // the lattice), so the error is at most 3 % of the scale |L| t rho.
     let rho_exact = rho / f.determinant();
-    let i = p
-        .x
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.norm().total_cmp(&b.1.norm()))
-        .map(|(i, _)| i)
-        .expect("particles");
+    let i =
+        p.x.iter()
+            .enumerate()
+            .min_by(|a, b| a.1.norm().total_cmp(&b.1.norm()))
+            .map(|(i, _)| i)
+            .expect("particles");
     let drho_true = rho_exact - rho;
     let drho = p.rho[i] - rho;
     assert!(

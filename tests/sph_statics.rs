@@ -1,4 +1,5 @@
 //! Statics: a granular column at rest under gravity in a frictionless box (PHYSICS.md
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! section 3: the sign of the stress divergence is fixed by this test, compression positive).
 
 use grainsph::sph::testing::StateEquationLaw;
@@ -34,7 +35,8 @@ fn settled_column(nx: usize, nz: usize, dx: f64) -> (Solver<StateEquationLaw>, f
     // Acoustic transit time of the column: H / s with s = sqrt(gamma/(rho_max - rho_0)).
     let c = (law.gamma / (law.rho_max - law.rho_0)).sqrt();
     let t_transit = hgt / c;
-    s.run_until(40.0 * t_transit).expect("settles without instability");
+    s.run_until(40.0 * t_transit)
+        .expect("settles without instability");
     (s, w)
 }
 

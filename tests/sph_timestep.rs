@@ -1,10 +1,9 @@
 //! Time step: dt follows the sound speed of the law's state equation as the density changes
+#![allow(clippy::needless_range_loop)] // index loops mirror the SPH sums over particles
 //! (Eqs. 25-26); Euler, leapfrog and RK4 show their orders on a smooth SPH problem.
 
 use grainsph::sph::testing::{LinearFluid, StateEquationLaw};
-use grainsph::sph::{
-    Boundaries, Dim, DtMode, Particles, Periodic, Scheme, Settings, Solver,
-};
+use grainsph::sph::{Boundaries, Dim, DtMode, Particles, Periodic, Scheme, Settings, Solver};
 use nalgebra::Vector3;
 
 #[test]
@@ -14,13 +13,8 @@ fn dt_follows_the_sound_speed_as_density_changes() {
     let m0 = law.rho_0 * dx * dx * dx;
     let k = 0.25;
     for rho in [1450.0, 1500.0, 1540.0, 1580.0, 1595.0] {
-        let mut p = Particles::lattice(
-            Vector3::zeros(),
-            Vector3::repeat(4e-3),
-            dx,
-            rho,
-            Dim::Three,
-        );
+        let mut p =
+            Particles::lattice(Vector3::zeros(), Vector3::repeat(4e-3), dx, rho, Dim::Three);
         let u = 0.7;
         p.v[5] = Vector3::new(0.0, u, 0.0);
         let settings = Settings {
@@ -50,13 +44,7 @@ fn dt_follows_the_sound_speed_as_density_changes() {
 fn wave(scheme: Scheme, steps: usize, t_end: f64) -> Particles {
     let (n, dx, rho) = (12, 1e-2, 1000.0);
     let l = n as f64 * dx;
-    let mut p = Particles::lattice(
-        Vector3::zeros(),
-        Vector3::new(l, 0.0, l),
-        dx,
-        rho,
-        Dim::Two,
-    );
+    let mut p = Particles::lattice(Vector3::zeros(), Vector3::new(l, 0.0, l), dx, rho, Dim::Two);
     let kx = 2.0 * std::f64::consts::PI / l;
     for i in 0..p.len() {
         let (x, z) = (p.x[i][0], p.x[i][2]);
@@ -121,7 +109,11 @@ fn integrators_show_their_order_on_a_smooth_sph_problem() {
     // error is ~4^4 times smaller than the finest RK4 run's, so it does not bias the ratios).
     let t_end = 0.1;
     let reference = wave(Scheme::Rk4, 512, t_end);
-    for (scheme, n0) in [(Scheme::Euler, 512), (Scheme::Leapfrog, 64), (Scheme::Rk4, 32)] {
+    for (scheme, n0) in [
+        (Scheme::Euler, 512),
+        (Scheme::Leapfrog, 64),
+        (Scheme::Rk4, 32),
+    ] {
         let e1 = distance(&wave(scheme, n0, t_end), &reference);
         let e2 = distance(&wave(scheme, 2 * n0, t_end), &reference);
         let e3 = distance(&wave(scheme, 4 * n0, t_end), &reference);

@@ -147,13 +147,7 @@ pub fn block(n: usize, h_factor: f64) -> Result<Solver<StateEquationLaw>, SphErr
     let law = StateEquationLaw::glass_beads();
     let rho = law.rho_0;
     let l = side as f64 * dx;
-    let mut p = Particles::lattice(
-        Vector3::zeros(),
-        Vector3::new(l, l, l),
-        dx,
-        rho,
-        Dim::Three,
-    );
+    let mut p = Particles::lattice(Vector3::zeros(), Vector3::new(l, l, l), dx, rho, Dim::Three);
     // Random packing rather than a lattice: +-0.15 dx jitter, fixed seed.
     let mut rng = ChaCha8Rng::seed_from_u64(42);
     for x in p.x.iter_mut() {
@@ -174,11 +168,7 @@ pub fn block(n: usize, h_factor: f64) -> Result<Solver<StateEquationLaw>, SphErr
     Solver::new(p, law, b, settings)
 }
 
-fn run_one(
-    n: usize,
-    cfg: &BenchConfig,
-    threads: usize,
-) -> Result<BenchResult, BenchError> {
+fn run_one(n: usize, cfg: &BenchConfig, threads: usize) -> Result<BenchResult, BenchError> {
     let mut s = block(n, cfg.h_factor)?;
     let mut settings_scheme = s.settings().clone();
     settings_scheme.scheme = cfg.scheme;

@@ -199,7 +199,10 @@ pub fn invert_moment(m: &Matrix3<f64>, dim: Dim) -> Option<Matrix3<f64>> {
     // correction would amplify noise.
     let n = dim.n() as i32;
     let mean = (a.trace() - (3 - n) as f64) / n as f64;
-    if !(mean > 0.02) || a.determinant() < 0.05 * mean.powi(n) {
+    // (written so that NaN also refuses)
+    if mean.partial_cmp(&0.02) != Some(std::cmp::Ordering::Greater)
+        || a.determinant() < 0.05 * mean.powi(n)
+    {
         return None;
     }
     a.try_inverse()

@@ -31,8 +31,7 @@ pub use integrate::Scheme;
 pub use kernel::{CubicSpline, Dim};
 pub use particles::Particles;
 pub use solver::{
-    Checkpoint, DensityMode, Diagnostics, DtMode, DtPolicy, RateStress, Settings, Solver,
-    StepInfo,
+    Checkpoint, DensityMode, Diagnostics, DtMode, DtPolicy, RateStress, Settings, Solver, StepInfo,
 };
 pub use watchdog::{Diagnosis, Quantity, WatchdogSettings};
 

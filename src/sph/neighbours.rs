@@ -134,7 +134,9 @@ impl NeighbourList {
             .zip(self.x_build.par_iter().zip(self.h_build.par_iter()))
             .map(|((x, h), (xb, hb))| ((x - xb).norm_squared(), h - hb))
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
-        !(2.0 * d2.sqrt() + 2.0 * dh.max(0.0) <= self.skin)
+        // NaN displacements also trigger a rebuild.
+        let moved = 2.0 * d2.sqrt() + 2.0 * dh.max(0.0);
+        moved.is_nan() || moved > self.skin
     }
 
     /// Rebuild ghosts and lists for positions `x` and smoothing lengths `h` (pairs within

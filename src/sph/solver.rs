@@ -141,7 +141,9 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Reject settings that cannot work, naming the field.
+    /// Reject settings that cannot work, naming the field. (Negated comparisons on purpose:
+    /// NaN must fail.)
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), SphError> {
         let bad = |field: &'static str, value: f64, allowed: &'static str| {
             Err(SphError::Setting {
@@ -157,7 +159,11 @@ impl Settings {
             return bad("h_factor", self.h_factor, "0.5 < h_factor <= 3");
         }
         if !(self.courant > 0.0 && self.courant <= 1.0) {
-            return bad("courant", self.courant, "0 < k <= 1 (the paper uses k <= 0.3)");
+            return bad(
+                "courant",
+                self.courant,
+                "0 < k <= 1 (the paper uses k <= 0.3)",
+            );
         }
         if !(self.force_factor > 0.0 && self.force_factor <= 1.0) {
             return bad("force_factor", self.force_factor, "0 < f <= 1");
@@ -286,16 +292,16 @@ impl<L: ConstitutiveLaw> Solver<L> {
             ));
         }
         for i in 0..particles.len() {
-            if !(particles.rho[i] > 0.0 && particles.rho[i].is_finite())
-                || !particles.x[i].iter().all(|c| c.is_finite())
-                || !particles.v[i].iter().all(|c| c.is_finite())
-            {
+            let good = particles.rho[i] > 0.0
+                && particles.rho[i].is_finite()
+                && particles.x[i].iter().all(|c| c.is_finite())
+                && particles.v[i].iter().all(|c| c.is_finite());
+            if !good {
                 return Err(SphError::Particles(format!(
                     "particle {i} has a non-finite position/velocity or non-positive density"
                 )));
             }
-            if settings.dim == Dim::Two && (particles.x[i][1] != 0.0 || particles.v[i][1] != 0.0)
-            {
+            if settings.dim == Dim::Two && (particles.x[i][1] != 0.0 || particles.v[i][1] != 0.0) {
                 return Err(SphError::Particles(format!(
                     "particle {i}: in 2D plane strain y and v_y must be 0"
                 )));
@@ -561,7 +567,8 @@ impl<L: ConstitutiveLaw> Solver<L> {
         self.diag.rebuilds = self.sph.nl.builds;
         self.diag.eval = self.sph.counters.clone();
         if let Some(w0) = wall0 {
-            let t_eval = self.sph.counters.t_interactions + self.sph.counters.t_neighbours - t_eval0;
+            let t_eval =
+                self.sph.counters.t_interactions + self.sph.counters.t_neighbours - t_eval0;
             self.diag.t_integration += w0.elapsed().as_secs_f64() - t_eval;
         }
         Ok(info)
@@ -580,7 +587,11 @@ impl<L: ConstitutiveLaw> Solver<L> {
         for w in walls.iter().filter(|w| w.enabled) {
             for i in 0..self.state.len() {
                 let d = w.distance(&self.state.x[i]);
-                if d < 0.0 && i < y0.len() && w.distance(&y0.x[i]) >= 0.0 && w.covers(&self.state.x[i]) {
+                if d < 0.0
+                    && i < y0.len()
+                    && w.distance(&y0.x[i]) >= 0.0
+                    && w.covers(&self.state.x[i])
+                {
                     self.state.x[i] -= w.normal * (2.0 * d);
                     let vn = self.state.v[i].dot(&w.normal);
                     if vn < 0.0 {

@@ -95,12 +95,14 @@ pub fn check(
     dt_note: Option<String>,
 ) -> Result<(), Box<Diagnosis>> {
     let bad = (0..p.len()).into_par_iter().find_first(|&i| {
-        !p.x[i].iter().all(|c| c.is_finite())
-            || !p.v[i].iter().all(|c| c.is_finite())
-            || p.v[i].norm() > lim.max_speed
-            || !(p.rho[i].is_finite() && p.rho[i] > 0.0)
-            || !p.e[i].iter().all(|c| c.is_finite())
-            || p.e[i].norm() > lim.max_strain
+        let good = p.x[i].iter().all(|c| c.is_finite())
+            && p.v[i].iter().all(|c| c.is_finite())
+            && p.v[i].norm() <= lim.max_speed
+            && p.rho[i].is_finite()
+            && p.rho[i] > 0.0
+            && p.e[i].iter().all(|c| c.is_finite())
+            && p.e[i].norm() <= lim.max_strain;
+        !good
     });
     let Some(i) = bad else { return Ok(()) };
     let dt_hint = "the time step above the stability limit (Courant number too large or a \
