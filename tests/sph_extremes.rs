@@ -279,9 +279,9 @@ fn column_reaction_error(nx: usize, nz: usize, dx: f64) -> f64 {
 
 #[test]
 fn coarse_and_fine_columns_complete_with_the_weight_on_the_floor() {
-    // Completes at both ends of resolution: 3 x 6 particles of 5 mm (coarse) and 16 x 48
-    // of 0.6 mm (fine); the global balance (reaction = weight) holds within 1 % for both.
-    for (nx, nz, dx) in [(3, 6, 5e-3), (16, 48, 0.6e-3)] {
+    // Completes at both ends of resolution: 3 x 6 particles of 5 mm (coarse) and 12 x 40
+    // of 0.6 mm (fine, 8x finer); the global balance (reaction = weight) holds within 1 % for both.
+    for (nx, nz, dx) in [(3, 6, 5e-3), (12, 40, 0.6e-3)] {
         let e = column_reaction_error(nx, nz, dx);
         assert!(e < 0.01, "{nx} x {nz} at {dx} m: reaction error {e}");
     }

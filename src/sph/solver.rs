@@ -257,6 +257,8 @@ pub struct Checkpoint {
     pub skin: f64,
     /// Density floor of the smoothing length, kg/m^3.
     pub rho_h_floor: f64,
+    /// Smoothing lengths of the last evaluation (the between-step rebuild check uses them).
+    pub h_eval: Vec<f64>,
     /// Diagnostics so far.
     pub diagnostics: Diagnostics,
 }
@@ -382,6 +384,9 @@ impl<L: ConstitutiveLaw> Solver<L> {
         s.sph.nl.skin = ck.skin;
         s.sph.rho_h_floor = ck.rho_h_floor;
         s.sph.update_h(&s.state);
+        if ck.h_eval.len() == s.state.len() {
+            s.sph.h = ck.h_eval;
+        }
         s.sph.d = ck.d_prev;
         let n = s.state.len();
         s.sph.sigma = vec![Matrix3::zeros(); n];
@@ -419,6 +424,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
             particles_out: self.n_out,
             skin: self.sph.s.skin,
             rho_h_floor: self.sph.rho_h_floor,
+            h_eval: self.sph.h.clone(),
             diagnostics: self.diag.clone(),
         }
     }
@@ -455,16 +461,15 @@ impl<L: ConstitutiveLaw> Solver<L> {
         let law = &self.sph.law;
         let cap = self.sph.rho_cap();
         let p = &self.state;
-        let (cmax, hmin) = (0..p.len())
+        // h decreases with density, so h_min is h at the largest density (one cube root).
+        let (cmax, rmax) = (0..p.len())
             .into_par_iter()
             .map(|i| {
                 let r = p.rho[i].min(cap);
-                (law.sound_speed(r) + p.v[i].norm(), self.sph.h_of(p.rho[i]))
+                (law.sound_speed(r) + p.v[i].norm(), p.rho[i])
             })
-            .reduce(
-                || (0.0f64, f64::INFINITY),
-                |a, b| (a.0.max(b.0), a.1.min(b.1)),
-            );
+            .reduce(|| (0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        let hmin = self.sph.h_of(rmax);
         let s = &self.sph.s;
         let mut dt = s.dt_max;
         if cmax > 0.0 {
@@ -487,8 +492,11 @@ impl<L: ConstitutiveLaw> Solver<L> {
         let timing = self.sph.timing;
         let t_eval0 = self.sph.counters.t_interactions + self.sph.counters.t_neighbours;
         let wall0 = timing.then(std::time::Instant::now);
-        // Rebuild and sort between steps, where reordering is cheap and safe.
-        self.sph.update_h(&self.state);
+        // Rebuild and sort between steps, where reordering is cheap and safe. (h from the
+        // last evaluation is current to O(dt); `evaluate` re-checks with fresh h.)
+        if self.sph.h.len() != self.state.len() {
+            self.sph.update_h(&self.state);
+        }
         if self.sph.nl.needs_rebuild(&self.state.x, &self.sph.h) {
             self.sort_and_rebuild();
         }
@@ -534,8 +542,6 @@ impl<L: ConstitutiveLaw> Solver<L> {
                 }
             },
         };
-        let clamps0 = self.sph.counters.law.density;
-        let _ = clamps0;
         let dc0 = self.sph.counters.density_clamped;
         self.stepper
             .step(&mut self.sph, self.time, info.dt, &mut self.state)?;
