@@ -76,6 +76,34 @@ pub struct BenchResult {
     pub ms_per_step_integration: f64,
     /// Simulated time per step, s.
     pub dt: f64,
+    /// CPU time of the process during the timed steps (all threads), s; None where
+    /// /proc/self/stat is unavailable. With other jobs on the machine, particle-steps per
+    /// CPU-second times the thread count estimates the figure on an idle machine.
+    pub cpu_s: Option<f64>,
+    /// Particle-steps per CPU-second.
+    pub particle_steps_per_cpu_s: Option<f64>,
+    /// Load average (1 min) at the start, from /proc/loadavg.
+    pub load_average: Option<f64>,
+}
+
+/// CPU time (user + system) of this process so far, s, from /proc/self/stat.
+fn process_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = text.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let (ut, st): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+    // Clock ticks are 100 Hz on Linux (USER_HZ).
+    Some((ut + st) / 100.0)
+}
+
+fn load_average() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }
 
 /// All results of a benchmark run.
@@ -95,7 +123,8 @@ impl BenchReport {
             s += &format!(
                 "particles {:>8}  neighbours/particle {:5.1} (list {:5.1})  threads {}  {}  steps {}  rebuilds {}\n  \
                  particle-steps/s {:10.3e}  interactions/s {:10.3e}\n  \
-                 per step: neighbours {:.3} ms, interactions {:.3} ms, integration {:.3} ms (dt {:.3e} s)\n",
+                 per step: neighbours {:.3} ms, interactions {:.3} ms, integration {:.3} ms (dt {:.3e} s)\n  \
+                 cpu {} s, particle-steps per cpu-second {}, load average at start {}\n",
                 r.particles,
                 r.neighbours_per_particle,
                 r.list_entries_per_particle,
@@ -108,7 +137,11 @@ impl BenchReport {
                 r.ms_per_step_neighbours,
                 r.ms_per_step_interactions,
                 r.ms_per_step_integration,
-                r.dt
+                r.dt,
+                r.cpu_s.map_or("n/a".into(), |c| format!("{c:.2}")),
+                r.particle_steps_per_cpu_s
+                    .map_or("n/a".into(), |c| format!("{c:.3e}")),
+                r.load_average.map_or("n/a".into(), |c| format!("{c:.2}")),
             );
         }
         s
@@ -188,12 +221,18 @@ fn run_one(n: usize, cfg: &BenchConfig, threads: usize) -> Result<BenchResult, B
     }
     s.set_timing(true);
     let d0 = s.diagnostics().clone();
+    let load = load_average();
+    let cpu0 = process_cpu_seconds();
     let t0 = std::time::Instant::now();
     let mut dt = 0.0;
     for _ in 0..steps {
         dt = s.step()?.dt;
     }
     let wall = t0.elapsed().as_secs_f64();
+    let cpu = match (cpu0, process_cpu_seconds()) {
+        (Some(a), Some(b)) if b > a => Some(b - a),
+        _ => None,
+    };
     let d1 = s.diagnostics();
     let inter = (d1.eval.interactions - d0.eval.interactions) as f64;
     let tn = d1.eval.t_neighbours - d0.eval.t_neighbours;
@@ -216,6 +255,9 @@ fn run_one(n: usize, cfg: &BenchConfig, threads: usize) -> Result<BenchResult, B
         ms_per_step_interactions: 1e3 * ti / k,
         ms_per_step_integration: 1e3 * (wall - tn - ti).max(0.0) / k,
         dt,
+        cpu_s: cpu,
+        particle_steps_per_cpu_s: cpu.map(|c| np as f64 * k / c),
+        load_average: load,
     })
 }
 
