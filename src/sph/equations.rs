@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use super::boundary::Boundaries;
 use super::integrate::OdeSystem;
 use super::kernel::{invert_moment, CubicSpline, Dim};
-use super::neighbours::NeighbourList;
+use super::neighbours::{NeighbourList, NOT_OWNER};
 use super::particles::Particles;
 use super::solver::{DensityMode, RateStress, Settings};
 use super::SphError;
@@ -157,6 +157,8 @@ pub struct Sph<L: ConstitutiveLaw> {
     pub(crate) rho_h_floor: f64,
     /// Real + ghost particle records, refreshed every evaluation.
     nb: Vec<Nb>,
+    /// Pair buffer: acceleration of the owner due to the neighbour, and dW/dr / r, per pair.
+    pairs: Vec<[f64; 4]>,
     // Per real particle.
     pub(crate) h: Vec<f64>,
     pub(crate) sigma: Vec<Matrix3<f64>>,
@@ -173,7 +175,6 @@ struct Pair {
     fac: f64,
     r: Vector3<f64>,
     v: Vector3<f64>,
-    vr: f64,
     inside: bool,
 }
 
@@ -255,7 +256,6 @@ impl Ctx<'_> {
             fac,
             r,
             v,
-            vr,
             inside: q < 2.0,
         }
     }
@@ -287,6 +287,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
             nl: NeighbourList::new(skin),
             rho_h_floor,
             nb: Vec::new(),
+            pairs: Vec::new(),
             h: Vec::new(),
             sigma: Vec::new(),
             d: Vec::new(),
@@ -535,6 +536,40 @@ impl<L: ConstitutiveLaw> Sph<L> {
         f.e.resize(n, Matrix3::zeros());
         let summation = self.s.density == DensityMode::Summation;
         let fast = avx512_available();
+        // Phase 1: each pair once, by its owner (expensive part: kernel, viscosity, stress).
+        {
+            let total = *nl.pair_off.last().unwrap_or(&0);
+            self.pairs.resize(total, [0.0; 4]);
+            const CHUNK: usize = 256;
+            let mut tasks: Vec<(usize, &mut [[f64; 4]])> = Vec::with_capacity(n / CHUNK + 1);
+            let mut rest: &mut [[f64; 4]] = &mut self.pairs;
+            let mut a = 0;
+            while a < n {
+                let b = (a + CHUNK).min(n);
+                let (head, tail) = rest.split_at_mut(nl.pair_off[b] - nl.pair_off[a]);
+                tasks.push((a, head));
+                rest = tail;
+                a = b;
+            }
+            tasks.into_par_iter().for_each(|(a, out)| {
+                let b = (a + CHUNK).min(n);
+                let base = nl.pair_off[a];
+                for i in a..b {
+                    let ai = ctx.nb[i];
+                    let list = nl.of(i);
+                    let pid = &nl.pidx[nl.offsets[i]..nl.offsets[i + 1]];
+                    owned_pairs(
+                        &ctx,
+                        &ai,
+                        list,
+                        pid,
+                        &mut out[nl.pair_off[i] - base..],
+                        fast,
+                    );
+                }
+            });
+        }
+        let pairs = &self.pairs;
         let inter: u64 = (
             &mut f.x[..],
             &mut f.v[..],
@@ -548,7 +583,8 @@ impl<L: ConstitutiveLaw> Sph<L> {
             .enumerate()
             .map(|(i, (fx, fv, fr, fe, li, di, nni))| {
                 let ai = ctx.nb[i];
-                let sm = neighbour_sums(&ctx, nl.of(i), &ai, fast);
+                let pid = &nl.pidx[nl.offsets[i]..nl.offsets[i + 1]];
+                let sm = neighbour_sums(&ctx, nl.of(i), pid, pairs, &ai, fast);
                 let (a, drho, lr, mm, cnt) = (sm.a, sm.drho, sm.lr, sm.mm, sm.cnt);
                 let lr = Matrix3::new(
                     lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8],
@@ -687,37 +723,88 @@ struct Sums {
     cnt: u32,
 }
 
+/// Phase 1 for one particle: compute its owned pairs into `out` (in list order).
 #[inline(always)]
-fn sums_impl<const D: u8>(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
+fn owned_impl<const D: u8>(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]]) {
+    let mut k = 0;
+    for (&j, &p) in list.iter().zip(pid) {
+        if p & NOT_OWNER == 0 {
+            let q = ctx.pair_d::<D>(ai, j as usize);
+            out[k] = [q.acc[0], q.acc[1], q.acc[2], q.fac];
+            k += 1;
+        }
+    }
+}
+
+#[inline(always)]
+fn owned_generic(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]]) {
+    match ctx.dim {
+        Dim::One => owned_impl::<1>(ctx, ai, list, pid, out),
+        Dim::Two => owned_impl::<2>(ctx, ai, list, pid, out),
+        Dim::Three => owned_impl::<3>(ctx, ai, list, pid, out),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2")]
+unsafe fn owned_avx512(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]]) {
+    owned_generic(ctx, ai, list, pid, out)
+}
+
+#[inline(always)]
+fn owned_pairs(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]], fast: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if fast {
+        // SAFETY: `fast` is true only when the CPU reports avx512f and avx512vl.
+        return unsafe { owned_avx512(ctx, ai, list, pid, out) };
+    }
+    let _ = fast;
+    owned_generic(ctx, ai, list, pid, out)
+}
+
+/// Phase 2 for one particle: gather its sums from the pair buffer (the neighbour's own
+/// pairs enter with the opposite sign: the pair term is antisymmetric) and the cheap
+/// kinematic terms (continuity, velocity gradient, moment matrix).
+#[inline(always)]
+fn sums_impl(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
     let mut a = Vector3::zeros();
     let mut drho = 0.0;
     // Sums for l_raw = -sum V_j v_ij r_ij^T fac and M = -sum V_j r_ij r_ij^T fac.
     let mut lr = [0.0f64; 9];
     let mut mm = [0.0f64; 6];
     let mut cnt = 0u32;
-    for &j in list {
-        let j = j as usize;
-        let p = ctx.pair_d::<D>(ai, j);
-        a += p.acc;
-        drho += p.vr * p.fac;
-        let vj = ctx.nb[j].vol * p.fac;
-        let (r, v) = (p.r * vj, p.v);
-        lr[0] += v[0] * r[0];
-        lr[1] += v[0] * r[1];
-        lr[2] += v[0] * r[2];
-        lr[3] += v[1] * r[0];
-        lr[4] += v[1] * r[1];
-        lr[5] += v[1] * r[2];
-        lr[6] += v[2] * r[0];
-        lr[7] += v[2] * r[1];
-        lr[8] += v[2] * r[2];
-        mm[0] += p.r[0] * r[0];
-        mm[1] += p.r[1] * r[1];
-        mm[2] += p.r[2] * r[2];
-        mm[3] += p.r[0] * r[1];
-        mm[4] += p.r[1] * r[2];
-        mm[5] += p.r[2] * r[0];
-        cnt += p.inside as u32;
+    let (xi, vi) = (ai.xv(), ai.vv());
+    for (&j, &p) in list.iter().zip(pid) {
+        let b = &ctx.nb[j as usize];
+        let q = &pairs[(p & !NOT_OWNER) as usize];
+        let acc = Vector3::new(q[0], q[1], q[2]);
+        if p & NOT_OWNER == 0 {
+            a += acc;
+        } else {
+            a -= acc;
+        }
+        let fac = q[3];
+        let r = xi - b.xv();
+        let v = vi - b.vv();
+        drho += v.dot(&r) * fac;
+        let vj = b.vol * fac;
+        let rs = r * vj;
+        lr[0] += v[0] * rs[0];
+        lr[1] += v[0] * rs[1];
+        lr[2] += v[0] * rs[2];
+        lr[3] += v[1] * rs[0];
+        lr[4] += v[1] * rs[1];
+        lr[5] += v[1] * rs[2];
+        lr[6] += v[2] * rs[0];
+        lr[7] += v[2] * rs[1];
+        lr[8] += v[2] * rs[2];
+        mm[0] += r[0] * rs[0];
+        mm[1] += r[1] * rs[1];
+        mm[2] += r[2] * rs[2];
+        mm[3] += r[0] * rs[1];
+        mm[4] += r[1] * rs[2];
+        mm[5] += r[2] * rs[0];
+        cnt += (fac != 0.0) as u32;
     }
     Sums {
         a,
@@ -728,24 +815,14 @@ fn sums_impl<const D: u8>(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
     }
 }
 
-#[inline(always)]
-fn sums_generic(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
-    match ctx.dim {
-        Dim::One => sums_impl::<1>(ctx, list, ai),
-        Dim::Two => sums_impl::<2>(ctx, list, ai),
-        Dim::Three => sums_impl::<3>(ctx, list, ai),
-    }
-}
-
-/// The same code compiled for AVX-512 (32 vector registers: the 19 accumulators no longer
-/// spill). Same operations in the same order, so results are identical to the generic path.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2")]
-unsafe fn sums_avx512(ctx: &Ctx, list: &[u32], ai: &Nb) -> Sums {
-    sums_generic(ctx, list, ai)
+unsafe fn sums_avx512(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
+    sums_impl(ctx, list, pid, pairs, ai)
 }
 
-/// Whether the AVX-512 path can run on this CPU.
+/// Whether the AVX-512 path can run on this CPU (same operations in the same order as the
+/// generic path, so identical results; 32 registers avoid spilling the accumulators).
 fn avx512_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -758,14 +835,21 @@ fn avx512_available() -> bool {
 }
 
 #[inline(always)]
-fn neighbour_sums(ctx: &Ctx, list: &[u32], ai: &Nb, fast: bool) -> Sums {
+fn neighbour_sums(
+    ctx: &Ctx,
+    list: &[u32],
+    pid: &[u32],
+    pairs: &[[f64; 4]],
+    ai: &Nb,
+    fast: bool,
+) -> Sums {
     #[cfg(target_arch = "x86_64")]
     if fast {
         // SAFETY: `fast` is true only when the CPU reports avx512f and avx512vl.
-        return unsafe { sums_avx512(ctx, list, ai) };
+        return unsafe { sums_avx512(ctx, list, pid, pairs, ai) };
     }
     let _ = fast;
-    sums_generic(ctx, list, ai)
+    sums_impl(ctx, list, pid, pairs, ai)
 }
 
 /// l = l_raw M^-1 when the correction is on and M is well conditioned, else l_raw.

@@ -94,9 +94,18 @@ pub struct NeighbourList {
     pub x_build: Vec<Vector3<f64>>,
     /// Smoothing lengths at the last build.
     pub h_build: Vec<f64>,
+    /// For each list entry: index of its pair in the pair buffer, with [`NOT_OWNER`] set
+    /// when the pair is computed by the other particle (so its term enters with a minus).
+    pub pidx: Vec<u32>,
+    /// Pairs owned by particle i start at `pair_off[i]` (owner: the lower real index; the
+    /// real particle for a ghost pair).
+    pub pair_off: Vec<usize>,
     n_real: usize,
     ghost_x: Vec<Vector3<f64>>,
 }
+
+/// Flag in [`NeighbourList::pidx`]: the entry's pair is owned by the neighbour.
+pub const NOT_OWNER: u32 = 1 << 31;
 
 impl NeighbourList {
     /// Empty lists with the given skin.
@@ -253,6 +262,7 @@ impl NeighbourList {
             }
             self.list.extend_from_slice(lst);
         }
+        self.build_pairs(n);
         self.wall_adjacent.clear();
         for i in 0..n {
             if self.list[self.offsets[i]..self.offsets[i + 1]]
@@ -267,6 +277,74 @@ impl NeighbourList {
         self.h_build.clear();
         self.h_build.extend_from_slice(h);
         self.builds += 1;
+    }
+
+    /// Pair ownership and indices (each pair computed once, by its owner).
+    fn build_pairs(&mut self, n: usize) {
+        let (offsets, list) = (&self.offsets, &self.list);
+        let owned = |i: usize, j: usize| j >= n || j > i;
+        // Owned entries per particle, then prefix sums.
+        let counts: Vec<usize> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                list[offsets[i]..offsets[i + 1]]
+                    .iter()
+                    .filter(|&&j| owned(i, j as usize))
+                    .count()
+            })
+            .collect();
+        let mut off = Vec::with_capacity(n + 1);
+        off.push(0usize);
+        for c in &counts {
+            let last = *off.last().expect("starts with 0");
+            off.push(last + c);
+        }
+        let total = off[n];
+        assert!(
+            total < NOT_OWNER as usize,
+            "too many pairs for 31-bit indices"
+        );
+        let mut pidx = vec![0u32; list.len()];
+        let off_ref = &off;
+        // Split pidx by particle so each task writes only its own entries.
+        let mut slices: Vec<&mut [u32]> = Vec::with_capacity(n);
+        let mut rest: &mut [u32] = &mut pidx;
+        for i in 0..n {
+            let (a, b) = rest.split_at_mut(offsets[i + 1] - offsets[i]);
+            slices.push(a);
+            rest = b;
+        }
+        slices.into_par_iter().enumerate().for_each(|(i, out)| {
+            let mine = &list[offsets[i]..offsets[i + 1]];
+            let mut rank = 0;
+            for (e, &j) in mine.iter().enumerate() {
+                let j = j as usize;
+                if owned(i, j) {
+                    out[e] = (off_ref[i] + rank) as u32;
+                    rank += 1;
+                } else {
+                    // Owned by j: find i in j's list and its rank among j's owned entries.
+                    let theirs = &list[offsets[j]..offsets[j + 1]];
+                    let mut r = 0;
+                    let mut found = None;
+                    for &k in theirs {
+                        let k = k as usize;
+                        if k == i {
+                            found = Some(r);
+                            break;
+                        }
+                        if owned(j, k) {
+                            r += 1;
+                        }
+                    }
+                    // Lists are symmetric by construction (same positions, same test).
+                    let r = found.expect("symmetric neighbour lists");
+                    out[e] = (off_ref[j] + r) as u32 | NOT_OWNER;
+                }
+            }
+        });
+        self.pidx = pidx;
+        self.pair_off = off;
     }
 
     /// Neighbours of real particle i.
