@@ -76,6 +76,9 @@ pub struct BenchResult {
     pub ms_per_step_integration: f64,
     /// Simulated time per step, s.
     pub dt: f64,
+    /// Wall time of one neighbour-list rebuild (wrap, spatial sort, ghosts, lists, pair
+    /// indices), ms; the timed steps may contain none when the block barely moves.
+    pub ms_per_rebuild: f64,
     /// CPU time of the process during the timed steps (all threads), s; None where
     /// /proc/self/stat is unavailable. With other jobs on the machine, particle-steps per
     /// CPU-second times the thread count estimates the figure on an idle machine.
@@ -123,7 +126,7 @@ impl BenchReport {
             s += &format!(
                 "particles {:>8}  neighbours/particle {:5.1} (list {:5.1})  threads {}  {}  steps {}  rebuilds {}\n  \
                  particle-steps/s {:10.3e}  interactions/s {:10.3e}\n  \
-                 per step: neighbours {:.3} ms, interactions {:.3} ms, integration {:.3} ms (dt {:.3e} s)\n  \
+                 per step: neighbours {:.3} ms, interactions {:.3} ms, integration {:.3} ms (dt {:.3e} s); one rebuild {:.2} ms\n  \
                  cpu {} s, particle-steps per cpu-second {}, load average at start {}\n",
                 r.particles,
                 r.neighbours_per_particle,
@@ -138,6 +141,7 @@ impl BenchReport {
                 r.ms_per_step_interactions,
                 r.ms_per_step_integration,
                 r.dt,
+                r.ms_per_rebuild,
                 r.cpu_s.map_or("n/a".into(), |c| format!("{c:.2}")),
                 r.particle_steps_per_cpu_s
                     .map_or("n/a".into(), |c| format!("{c:.3e}")),
@@ -233,11 +237,16 @@ fn run_one(n: usize, cfg: &BenchConfig, threads: usize) -> Result<BenchResult, B
         (Some(a), Some(b)) if b > a => Some(b - a),
         _ => None,
     };
-    let d1 = s.diagnostics();
+    let d1 = s.diagnostics().clone();
     let inter = (d1.eval.interactions - d0.eval.interactions) as f64;
     let tn = d1.eval.t_neighbours - d0.eval.t_neighbours;
     let ti = d1.eval.t_interactions - d0.eval.t_interactions;
     let (entries, ghosts) = s.list_sizes();
+    let tr = std::time::Instant::now();
+    for _ in 0..3 {
+        s.rebuild_now();
+    }
+    let ms_per_rebuild = 1e3 * tr.elapsed().as_secs_f64() / 3.0;
     let k = steps as f64;
     Ok(BenchResult {
         particles: np,
@@ -255,6 +264,7 @@ fn run_one(n: usize, cfg: &BenchConfig, threads: usize) -> Result<BenchResult, B
         ms_per_step_interactions: 1e3 * ti / k,
         ms_per_step_integration: 1e3 * (wall - tn - ti).max(0.0) / k,
         dt,
+        ms_per_rebuild,
         cpu_s: cpu,
         particle_steps_per_cpu_s: cpu.map(|c| np as f64 * k / c),
         load_average: load,

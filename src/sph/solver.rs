@@ -692,6 +692,12 @@ impl<L: ConstitutiveLaw> Solver<L> {
         Ok(k)
     }
 
+    /// Wrap, sort and rebuild the neighbour lists now (e.g. after moving particles by hand);
+    /// the stored rates are kept (reordered).
+    pub fn rebuild_now(&mut self) {
+        self.sort_and_rebuild();
+    }
+
     /// Re-evaluate the rates at the current state (after changing it from outside).
     pub fn refresh(&mut self) -> Result<(), SphError> {
         self.stepper.invalidate();
