@@ -25,6 +25,9 @@ pub struct Particles {
     pub e: Vec<Matrix3<f64>>,
     /// Stable particle identifiers (survive sorting and removal).
     pub id: Vec<u64>,
+    /// Next identifier [`Particles::push`] hands out.
+    #[serde(default)]
+    pub next_id: u64,
 }
 
 impl Particles {
@@ -44,9 +47,15 @@ impl Particles {
     }
 
     /// Append one particle at state `x`, `v`, density `rho`, zero strain; the id is
-    /// the next free one.
+    /// the next free one (a pouring source can add particles between steps through
+    /// `Solver::particles_mut`).
     pub fn push(&mut self, x: Vector3<f64>, v: Vector3<f64>, rho: f64) {
-        let id = self.id.iter().max().map_or(0, |m| m + 1);
+        if self.next_id == 0 {
+            // Built by hand without a counter: start after the largest id (once).
+            self.next_id = self.id.iter().max().map_or(0, |m| m + 1);
+        }
+        let id = self.next_id;
+        self.next_id += 1;
         self.x.push(x);
         self.v.push(v);
         self.rho.push(rho);
@@ -82,6 +91,7 @@ impl Particles {
                 }
             }
         }
+        p.next_id = p.id.len() as u64;
         p
     }
 
