@@ -195,7 +195,10 @@ impl NeighbourList {
         };
         let total = n + self.ghost_src.len();
         let pts: Vec<Vector3<f64>> = (0..total).map(|k| *all_x(k)).collect();
-        let grid = Grid::over(&pts, range.max(1e-12), 8 * total + 64);
+        // Cells of half the range, 5^3 searched: 42 % fewer candidates than 3^3 cells of the
+        // full range (the candidate distance tests dominate the build).
+        const REACH: usize = 2;
+        let grid = Grid::over(&pts, (range / REACH as f64).max(1e-12), 16 * total + 64);
         // Counting sort of all points into cells.
         let cell_of: Vec<u32> = pts
             .par_iter()
@@ -214,6 +217,15 @@ impl NeighbourList {
             items[fill[c as usize] as usize] = k as u32;
             fill[c as usize] += 1;
         }
+        // Positions and h in cell order, so a cell scan reads contiguous memory.
+        let packed: Vec<[f64; 4]> = items
+            .par_iter()
+            .map(|&k| {
+                let k = k as usize;
+                let p = all_x(k);
+                [p[0], p[1], p[2], all_h(k)]
+            })
+            .collect();
         let skin = self.skin;
         const CHUNK: usize = 512;
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
@@ -227,21 +239,20 @@ impl NeighbourList {
                     let xi = x[i];
                     let hi = h[i];
                     let ci = grid.coords(&xi);
-                    let lo3 = ci.map(|v| v.saturating_sub(1));
-                    let hi3 = [0, 1, 2].map(|q| (ci[q] + 1).min(grid.n[q] - 1));
+                    let lo3 = ci.map(|v| v.saturating_sub(REACH));
+                    let hi3 = [0, 1, 2].map(|q| (ci[q] + REACH).min(grid.n[q] - 1));
                     for cz in lo3[2]..=hi3[2] {
                         for cy in lo3[1]..=hi3[1] {
                             let row = grid.index([0, cy, cz]);
                             let s = start[row + lo3[0]] as usize;
                             let e = start[row + hi3[0] + 1] as usize;
-                            for &j in &items[s..e] {
-                                let j = j as usize;
-                                if j == i {
-                                    continue;
-                                }
-                                let rc = 2.0 * hi.max(all_h(j)) + skin;
-                                if (xi - all_x(j)).norm_squared() < rc * rc {
-                                    lst.push(j as u32);
+                            for (&j, q) in items[s..e].iter().zip(&packed[s..e]) {
+                                let rc = 2.0 * hi.max(q[3]) + skin;
+                                let d = [xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]];
+                                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < rc * rc
+                                    && j as usize != i
+                                {
+                                    lst.push(j);
                                 }
                             }
                         }
