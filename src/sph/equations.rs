@@ -124,15 +124,17 @@ pub struct EvalCounters {
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
 pub(crate) struct Nb {
+    // First cache line: what the gather pass reads.
     x: [f64; 3],
     h: f64,
     v: [f64; 3],
+    /// Volume m0 / rho.
+    vol: f64,
+    // Second cache line: what only the pair pass reads.
     rho: f64,
     /// sigma / rho^2 as xx, yy, zz, xy, yz, zx.
     s: [f64; 6],
     c: f64,
-    /// Volume m0 / rho.
-    vol: f64,
 }
 
 impl Nb {
@@ -645,10 +647,11 @@ impl<L: ConstitutiveLaw> Sph<L> {
             .map(|&i| {
                 let i = i as usize;
                 let mut slots: [Option<WallContact>; 4] = [None; 4];
-                for &j in nl.of(i) {
+                // Ghosts sit at the end of each list.
+                for &j in nl.of(i).iter().rev() {
                     let j = j as usize;
                     if j < n {
-                        continue;
+                        break;
                     }
                     let mask = nl.ghost_tr[j - n].walls;
                     if mask == 0 {
@@ -777,12 +780,10 @@ fn sums_impl(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) 
     for (&j, &p) in list.iter().zip(pid) {
         let b = &ctx.nb[j as usize];
         let q = &pairs[(p & !NOT_OWNER) as usize];
-        let acc = Vector3::new(q[0], q[1], q[2]);
-        if p & NOT_OWNER == 0 {
-            a += acc;
-        } else {
-            a -= acc;
-        }
+        // +1 for the owner, -1 for the neighbour's pair (exact: a sign flip), branch-free
+        // because ownership alternates unpredictably along a list.
+        let sign = 1.0 - 2.0 * (p >> 31) as f64;
+        a += Vector3::new(q[0], q[1], q[2]) * sign;
         let fac = q[3];
         let r = xi - b.xv();
         let v = vi - b.vv();

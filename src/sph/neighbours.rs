@@ -257,6 +257,9 @@ impl NeighbourList {
                             }
                         }
                     }
+                    // Real neighbours first, ghosts last (stable), so wall passes can
+                    // stop at the first real one from the end.
+                    lst[before..].sort_by_key(|&j| j as usize >= n);
                     counts.push((lst.len() - before) as u32);
                 }
                 (counts, lst)
