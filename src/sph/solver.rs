@@ -657,25 +657,24 @@ impl<L: ConstitutiveLaw> Solver<L> {
 
     /// Run until `t_end` (the last step is shortened to land on it).
     pub fn run_until(&mut self, t_end: f64) -> Result<(), SphError> {
+        let (saved_max, saved_dt) = (self.sph.s.dt_max, self.sph.s.dt);
+        let mut result = Ok(());
         while self.time < t_end * (1.0 - 1e-12) {
-            let saved = self.sph.s.dt_max;
             let rest = t_end - self.time;
-            if self.dt_limit() > rest || matches!(self.sph.s.dt, DtMode::Fixed(d) if d > rest) {
-                self.sph.s.dt_max = rest;
-                if let DtMode::Fixed(d) = self.sph.s.dt {
-                    self.sph.s.dt = DtMode::Fixed(d.min(rest));
-                    let r = self.step();
-                    self.sph.s.dt = DtMode::Fixed(d);
-                    self.sph.s.dt_max = saved;
-                    r?;
-                    continue;
-                }
+            // Cap the step at what is left (a fixed step too, so that the cap is not
+            // reported as a reduction below the stability limit).
+            self.sph.s.dt_max = saved_max.min(rest);
+            if let DtMode::Fixed(d) = saved_dt {
+                self.sph.s.dt = DtMode::Fixed(d.min(rest));
             }
-            let r = self.step();
-            self.sph.s.dt_max = saved;
-            r?;
+            if let Err(e) = self.step() {
+                result = Err(e);
+                break;
+            }
         }
-        Ok(())
+        self.sph.s.dt_max = saved_max;
+        self.sph.s.dt = saved_dt;
+        result
     }
 
     /// Run steps while `cond(self)` holds, at most `max_steps`; returns the steps taken.
