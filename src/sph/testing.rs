@@ -156,3 +156,44 @@ impl ConstitutiveLaw for ZeroStress {
         false
     }
 }
+
+/// A weakly compressible Newtonian fluid, `sigma = c0^2 (rho - rho_ref) I - 2 eta d`, with a
+/// rate term (so it exercises the solver's rate-stress path): a sinusoidal shear wave decays
+/// as exp(-(eta/rho) k^2 t).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViscousFluid {
+    /// Sound speed, m/s.
+    pub c0: f64,
+    /// Stress-free density, kg/m^3.
+    pub rho_ref: f64,
+    /// Dynamic viscosity, Pa s.
+    pub eta: f64,
+}
+
+impl ConstitutiveLaw for ViscousFluid {
+    fn stress(
+        &self,
+        _e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> Matrix3<f64> {
+        clamps.evaluations += 1;
+        Matrix3::identity() * self.pressure(rho_b) - d * (2.0 * self.eta)
+    }
+    fn pressure(&self, rho_b: f64) -> f64 {
+        self.c0 * self.c0 * (rho_b - self.rho_ref)
+    }
+    fn sound_speed(&self, _rho_b: f64) -> f64 {
+        self.c0
+    }
+    fn rho_0(&self) -> f64 {
+        0.0
+    }
+    fn rho_max(&self) -> f64 {
+        100.0 * self.rho_ref
+    }
+    fn has_rate_term(&self) -> bool {
+        true
+    }
+}
