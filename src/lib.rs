@@ -13,6 +13,7 @@ pub mod output;
 pub mod plot;
 pub mod samples;
 pub mod scene;
+pub mod sph;
 
 /// Code version recorded in every output (crate version plus git commit when built from a
 /// checkout).
