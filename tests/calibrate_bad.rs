@@ -130,5 +130,67 @@ fn a_chain_naming_a_missing_run_is_an_error() {
     });
     let e = fit_err(&c, &samples());
     assert!(e.contains("'nope' has no samples"), "{e}");
-    let _ = CalibrateError::NoData(String::new());
+}
+
+/// Regression (real DEM data, `grainsph fit calibration/glass-200um.toml` with `joint = true`):
+/// a parameter that ended at a bound made the Jacobian in the physical parameters 0/0 = NaN
+/// (the bound transform's dx/du underflows to zero there), the NaN poisoned the
+/// eigen-decomposition, and the fit failed with "singular design (reciprocal condition 0.00e0):
+/// the combination  is not identified" naming nothing. A parameter at its bound is an active
+/// constraint: it is held there for the statistics, flagged AT BOUND, and gets no interval.
+#[test]
+fn singular_design_with_empty_combination_when_a_parameter_ends_at_a_bound() {
+    let law = handwritten::glass_200um();
+    assert!(
+        law.b1 > 0.2,
+        "the test needs a true B1 above the bound below"
+    );
+    let text = synth::config_toml(&law, "s.csv", 0.1, true).replace(
+        "B1 = { init = 0.9, min = 0.0, max = 100.0 }",
+        "B1 = { init = 0.05, min = 0.0, max = 0.1 }",
+    );
+    assert!(
+        text.contains("max = 0.1 }"),
+        "config template changed:\n{text}"
+    );
+    let c = Config::parse(&text, Path::new("c.toml")).unwrap();
+    let out = match fit_samples(&c, &samples(), Path::new("c.toml")) {
+        Ok(o) => o,
+        Err(e) => panic!("a parameter at a bound is not a singular design: {e}"),
+    };
+    let b1 = out
+        .report
+        .parameters
+        .iter()
+        .find(|p| p.name == "B1")
+        .unwrap();
+    // The truth (1.0) lies above the bound, so the optimum sits on it.
+    assert!(b1.at_bound && (b1.value - 0.1).abs() < 1e-6, "{b1:?}");
+    assert!(b1.se.is_none() && b1.ci95.is_none(), "{b1:?}");
+    // Every other free parameter keeps a finite interval.
+    for p in &out.report.parameters {
+        if let Some(s) = p.se {
+            assert!(s.is_finite(), "{p:?}");
+        }
+    }
+    assert!(out.cov.iter().all(|v| v.is_finite()));
+}
+
+/// A genuinely singular design names the parameters of its least identified direction (the
+/// smallest singular vector of the column-scaled Jacobian), and a NaN direction -- the old
+/// failure -- still names the candidates instead of nothing.
+#[test]
+fn singular_design_names_the_parameters() {
+    use grainsph::calibrate::fit::describe_null;
+    use nalgebra::DVector;
+    let names: Vec<String> = ["A1.a", "A1.b", "A4.a"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    // Null direction of J = [c, c, d]: (1, -1, 0)/sqrt 2.
+    let v = DVector::from_vec(vec![0.7071, -0.7071, 1e-9]);
+    assert_eq!(describe_null(&v, &names), "+0.71 A1.a -0.71 A1.b");
+    let v = DVector::from_vec(vec![f64::NAN; 3]);
+    let d = describe_null(&v, &names);
+    assert!(d.contains("A1.a") && d.contains("A4.a"), "{d}");
 }

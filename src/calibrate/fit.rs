@@ -699,6 +699,37 @@ pub fn covariance(j: &DMatrix<f64>, cost: f64) -> (DMatrix<f64>, f64, DVector<f6
     (cov, rcond, null)
 }
 
+/// Whether a bounded parameter is pinned at a bound: its transform's dx/du is below 1e-9 of
+/// the bound range (|u| > ~20 for the logistic map), so the data no longer move it and J_x is
+/// not defined there (division by dx/du ~ 0).
+pub fn pinned_at_bound(tr: &Transform, u: f64) -> bool {
+    let d = tr.dxdu(u).abs();
+    let range = match *tr {
+        Transform::Identity => return false,
+        Transform::Both(a, b) => b - a,
+        Transform::Lower(a) | Transform::Upper(a) => a.abs().max(1.0),
+    };
+    !(d > 1e-9 * range) || tr.at_bound(tr.x(u))
+}
+
+/// The least identified direction as text: its largest components (at least one, at most
+/// four, each at least a tenth of the largest), e.g. "+0.71 A1.a -0.70 A1.b".
+pub fn describe_null(null: &DVector<f64>, names: &[String]) -> String {
+    let mut order: Vec<usize> = (0..null.len().min(names.len())).collect();
+    order.sort_by(|&a, &b| null[b].abs().total_cmp(&null[a].abs()));
+    let top = order.first().map(|&k| null[k].abs()).unwrap_or(0.0);
+    if !top.is_finite() || top == 0.0 {
+        return format!("(undetermined direction among {})", names.join(", "));
+    }
+    order
+        .iter()
+        .take(4)
+        .filter(|&&k| null[k].abs() >= 0.1 * top)
+        .map(|&k| format!("{:+.2} {}", null[k], names[k]))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Two-sided 97.5 % quantile of Student's t with `dof` degrees of freedom (Cornish-Fisher
 /// expansion about the normal quantile; better than 1e-3 for dof >= 5).
 pub fn t975(dof: f64) -> f64 {

@@ -393,6 +393,11 @@ impl Ctx<'_> {
         for (k, &i) in free.iter().enumerate() {
             let d = &self.defs[i];
             let c = j0.column(k).norm();
+            // A parameter an earlier stage left at its bound has dx/du ~ 0, so its column in u
+            // is zero whatever the data: that says nothing about excitation.
+            if fit::pinned_at_bound(&tr[k].1, u0[k]) {
+                continue;
+            }
             if d.amplitude && !(c > 1e-12 * cmax.max(1e-300)) {
                 return Err(CalibrateError::Unexcited {
                     stage: name.into(),
@@ -758,34 +763,54 @@ pub fn fit_samples(
     }
     rho0_hist.push(law.state.rho_0);
 
-    // Covariance of the final free parameters.
+    // Covariance of the final free parameters. A parameter that ended at one of its bounds is
+    // an active constraint: it is held there for the statistics (reported `AT BOUND`, no
+    // interval). Its column must not enter J_x: the bound transform's dx/du underflows to 0 at
+    // the bound, so J_x = J_u / (dx/du) is 0/0 = NaN there, and one NaN column used to poison
+    // the whole eigen-decomposition (reciprocal condition 0, an empty "combination").
     let (cov, free_names, singular) = match &last {
         Some((p, u, cost)) => {
             let jx = p.jacobian_x(u);
-            let (cov, rcond, null) = fit::covariance(&jx, *cost);
-            let names: Vec<String> = p
+            let name_of = |t: Target| {
+                defs.iter()
+                    .find(|d| d.target == t)
+                    .map(|d| d.name.clone())
+                    .unwrap_or_default()
+            };
+            let keep: Vec<usize> = p
                 .free
                 .iter()
-                .map(|(t, _)| {
-                    defs.iter()
-                        .find(|d| d.target == *t)
-                        .map(|d| d.name.clone())
-                        .unwrap_or_default()
-                })
+                .enumerate()
+                .filter(|(k, (_, tr))| !fit::pinned_at_bound(tr, u[*k]))
+                .map(|(k, _)| k)
                 .collect();
-            let mut order: Vec<usize> = (0..null.len()).collect();
-            order.sort_by(|&a, &b| null[b].abs().total_cmp(&null[a].abs()));
-            let combo: Vec<String> = order
+            let bad: Vec<String> = keep
                 .iter()
-                .take(3)
-                .filter(|&&k| null[k].abs() > 0.1)
-                .map(|&k| format!("{:+.2} {}", null[k], names[k]))
+                .filter(|&&k| jx.column(k).iter().any(|v| !v.is_finite()))
+                .map(|&k| name_of(p.free[k].0))
                 .collect();
-            (cov, names, (rcond, combo.join(" ")))
+            if !bad.is_empty() {
+                return Err(CalibrateError::Singular {
+                    stage: "joint".into(),
+                    rcond: f64::NAN,
+                    combo: format!(
+                        "(non-finite Jacobian columns of {}: the stress is not differentiable there)",
+                        bad.join(", ")
+                    ),
+                });
+            }
+            let jk = jx.select_columns(keep.iter());
+            let (cov, rcond, null) = fit::covariance(&jk, *cost);
+            let names: Vec<String> = keep.iter().map(|&k| name_of(p.free[k].0)).collect();
+            (
+                cov,
+                names.clone(),
+                (rcond, fit::describe_null(&null, &names)),
+            )
         }
         None => (DMatrix::zeros(0, 0), vec![], (1.0, String::new())),
     };
-    if singular.0 < 1e-10 {
+    if !(singular.0 >= 1e-10) {
         return Err(CalibrateError::Singular {
             stage: "joint".into(),
             rcond: singular.0,

@@ -294,6 +294,8 @@ impl FitReport {
                 .unwrap_or_else(|| {
                     if p.fixed {
                         " (fixed)".into()
+                    } else if p.at_bound {
+                        " (held at the bound, no interval)".into()
                     } else {
                         " (gauge/not refined)".into()
                     }
