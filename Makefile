@@ -5,7 +5,7 @@ BIN := target/release/grainsph
 APT_PKGS := libhdf5-dev pkg-config liggghts lammps
 OUT ?= out
 
-.PHONY: deps build test demo bench dem-data samples fmt clippy
+.PHONY: deps build test demo bench dem-data samples fmt clippy calibrate
 
 # Install the system packages the build and the tests need, only when missing.
 deps:
@@ -38,3 +38,7 @@ dem-data: deps
 samples: build
 	$(BIN) ingest dem-data/runs/* -o dem-data/samples.csv > dem-data/samples.summary.txt
 	@head -1 dem-data/samples.summary.txt
+
+# Refit the shipped law from dem-data/samples.csv (seconds): law, report and plots in calibration/.
+calibrate: build
+	$(BIN) fit calibration/glass-200um.toml -o calibration/glass-200um.json

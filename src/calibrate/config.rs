@@ -118,6 +118,15 @@ pub struct DataConfig {
     /// density): a larger spread means E and rho_b disagree (units, or a wrong reference).
     #[serde(default = "tol2")]
     pub consistency_tol: f64,
+    /// Stress-level factors by run pattern (first match wins; default 1): the DEM stress of
+    /// the matching runs is multiplied by the factor before fitting (and in the report and
+    /// plots). For runs of a second DEM material that shares the dimensionless response
+    /// (friction, flow rule, stress ratios) but not the pressure level of the material the law
+    /// is for: it maps them onto that material's pressure scale, which in this law is the same
+    /// as giving their runs their own alpha (every stress term scales with alpha: the normal
+    /// rows directly, the shear and rate rows through tau). See docs/law.md, "Shipped law".
+    #[serde(default)]
+    pub stress_level: BTreeMap<String, f64>,
 }
 
 /// `[state]`: the state equation to fit.

@@ -451,7 +451,35 @@ pub fn held_out_runs(cfg: &Config, runs: &BTreeSet<String>) -> BTreeSet<String> 
     h
 }
 
+/// The samples with `data.stress_level` applied: the stress of each run matching a pattern
+/// multiplied by its factor (first match wins), the others unchanged.
+pub fn level_samples(cfg: &Config, samples: &[Sample]) -> Result<Vec<Sample>, CalibrateError> {
+    for (p, f) in &cfg.data.stress_level {
+        if !(f.is_finite() && *f > 0.0) {
+            return Err(CalibrateError::NoData(format!(
+                "data.stress_level[\"{p}\"] = {f}: a stress-level factor must be finite and > 0"
+            )));
+        }
+    }
+    Ok(samples
+        .iter()
+        .map(|s| {
+            let mut s = s.clone();
+            if let Some((_, f)) = cfg
+                .data
+                .stress_level
+                .iter()
+                .find(|(p, _)| config::glob_match(p, &s.run))
+            {
+                s.s *= *f;
+            }
+            s
+        })
+        .collect())
+}
+
 /// Fit the law of `cfg` to `samples` (no I/O). `cfg_path` names the config in errors.
+/// `data.stress_level` is applied here (see [`level_samples`]).
 pub fn fit_samples(
     cfg: &Config,
     samples: &[Sample],
@@ -459,6 +487,8 @@ pub fn fit_samples(
 ) -> Result<FitOutcome, CalibrateError> {
     let t_start = std::time::Instant::now();
     check_samples(samples, cfg.data.particle_density)?;
+    let leveled = level_samples(cfg, samples)?;
+    let samples = leveled.as_slice();
     if samples.is_empty() {
         return Err(CalibrateError::NoData("the sample files are empty".into()));
     }
@@ -961,7 +991,7 @@ pub fn run_fit(
             path: dir.clone(),
             cause,
         })?;
-        let n = report::plots(&outcome, &samples, &dir)?;
+        let n = report::plots(&outcome, &level_samples(&cfg, &samples)?, &dir)?;
         msg.push_str(&format!("\n{n} plots in {}", dir.display()));
     }
     msg.push_str(&format!(
