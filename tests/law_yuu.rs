@@ -235,3 +235,37 @@ fn handwritten_law_reproduces_its_design_targets() {
     let r2 = handwritten::simple_shear_ratio(&l, 2.0 * handwritten::SHEAR_DESIGN);
     assert!((r2 / r1 - 1.0).abs() < 0.25, "r1 {r1} r2 {r2}");
 }
+
+/// The `pole_polynomial` family a/(x + e0) + sum c_i x^i: value by hand, parameter derivatives
+/// against central differences (relative 1e-7: O(h^2) with h = 1e-5 relative), name/degree
+/// round trip, and the e0 > 0 rule.
+#[test]
+fn pole_polynomial_family_value_derivatives_and_rules() {
+    let f = Family::from_name("pole_polynomial", Some(2)).unwrap();
+    assert_eq!(f, Family::PolePolynomial { degree: 2 });
+    assert_eq!(f.n_params(), 5);
+    let names: Vec<String> = (0..5).map(|i| f.param_name(i)).collect();
+    assert_eq!(names, ["a", "e0", "c0", "c1", "c2"]);
+    assert!(f.is_amplitude(0) && !f.is_amplitude(1) && f.is_amplitude(4));
+    assert!(f.check_param(1, 0.0).is_some() && f.check_param(1, 1e-3).is_none());
+    assert!(Family::from_name("pole_polynomial", None).is_err());
+    assert!(Family::from_name("pole_polynomial", Some(6)).is_err());
+    let p = [0.7, 0.002, 3.0, -2.0, 5.0];
+    let c = Coef::new(f, &p);
+    let x = 0.3;
+    let by_hand = 0.7 / (0.3 + 0.002) + 3.0 - 2.0 * 0.3 + 5.0 * 0.09;
+    assert!((c.eval(x) - by_hand).abs() < 1e-13 * by_hand.abs());
+    let g = c.dparams(x);
+    for i in 0..5 {
+        let h = 1e-5 * p[i].abs();
+        let (mut pp, mut pm) = (p, p);
+        pp[i] += h;
+        pm[i] -= h;
+        let fd = (Coef::new(f, &pp).eval(x) - Coef::new(f, &pm).eval(x)) / (2.0 * h);
+        assert!(
+            (g[i] - fd).abs() <= 1e-7 * fd.abs().max(1.0),
+            "param {i}: {} vs {fd}",
+            g[i]
+        );
+    }
+}

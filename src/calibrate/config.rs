@@ -359,6 +359,7 @@ pub enum ConfigError {
 pub fn default_param(family: &Family, name: &str) -> ParamSpec {
     match (family, name) {
         (Family::Power, "e0") => ParamSpec::bounded(0.01, 1e-6, 1.0),
+        (Family::PolePolynomial { .. }, "e0") => ParamSpec::bounded(0.01, 1e-6, 1.0),
         (Family::Power, "b") => ParamSpec::bounded(-1.0, -4.0, 4.0),
         (Family::Saturating, "e_c") => ParamSpec::bounded(0.02, 1e-6, 10.0),
         _ => ParamSpec::free(0.0),

@@ -295,7 +295,7 @@ pub fn config_toml(law: &YuuUmekage, samples: &str, perturb: f64, gamma_fixed: b
             k + 1,
             c.family.name()
         );
-        if let Family::Polynomial { degree } = c.family {
+        if let Family::Polynomial { degree } | Family::PolePolynomial { degree } = c.family {
             t += &format!("degree = {degree}\n");
         }
         let mut ps = Vec::new();

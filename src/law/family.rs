@@ -9,6 +9,7 @@
 //! | `polynomial`  | sum_i c_i x^i, i = 0..=n   | c0 .. cn            |
 //! | `power`       | a (x + e0)^b               | a, e0 > 0, b        |
 //! | `saturating`  | a / (1 + x / e_c)          | a, e_c > 0          |
+//! | `pole_polynomial` | a / (x + e0) + sum_i c_i x^i, i = 0..=n | a, e0 > 0, c0 .. cn (n <= 5) |
 //!
 //! A coefficient is a small `Copy` value with a fixed-size parameter array, so evaluating it
 //! inside the SPH inner loop never allocates.
@@ -31,6 +32,14 @@ pub enum Family {
     Power,
     /// Saturating a / (1 + |E|/e_c): linear response below e_c, stress bounded above it.
     Saturating,
+    /// a / (|E| + e0) + polynomial of the given degree (at most 5). The pole term makes the
+    /// bracket A E a strain *direction* at small |E| (with e0 << |E| the stress is P(rho) times
+    /// E/|E|, the reading in which f alpha is the isotropic pressure), the polynomial the
+    /// hardening at large |E| (shear at constant volume): one family for both regimes.
+    PolePolynomial {
+        /// Degree n of the polynomial part (at most 5).
+        degree: u8,
+    },
 }
 
 impl Family {
@@ -41,6 +50,7 @@ impl Family {
             Family::Polynomial { .. } => "polynomial",
             Family::Power => "power",
             Family::Saturating => "saturating",
+            Family::PolePolynomial { .. } => "pole_polynomial",
         }
     }
 
@@ -57,13 +67,25 @@ impl Family {
             }
             "power" => Family::Power,
             "saturating" => Family::Saturating,
+            "pole_polynomial" => {
+                let d = degree.ok_or("family 'pole_polynomial' needs 'degree'")?;
+                if d as usize + 3 > MAX_COEF_PARAMS {
+                    return Err(format!(
+                        "pole_polynomial degree {d} exceeds the maximum {}",
+                        MAX_COEF_PARAMS - 3
+                    ));
+                }
+                Family::PolePolynomial { degree: d }
+            }
             other => {
                 return Err(format!(
-                    "unknown family '{other}' (known: zero, polynomial, power, saturating)"
+                    "unknown family '{other}' (known: zero, polynomial, power, saturating, pole_polynomial)"
                 ))
             }
         };
-        if degree.is_some() && !matches!(f, Family::Polynomial { .. }) {
+        if degree.is_some()
+            && !matches!(f, Family::Polynomial { .. } | Family::PolePolynomial { .. })
+        {
             return Err(format!("'degree' is only for polynomials, not '{name}'"));
         }
         Ok(f)
@@ -76,6 +98,7 @@ impl Family {
             Family::Polynomial { degree } => *degree as usize + 1,
             Family::Power => 3,
             Family::Saturating => 2,
+            Family::PolePolynomial { degree } => *degree as usize + 3,
         }
     }
 
@@ -86,6 +109,11 @@ impl Family {
             Family::Polynomial { .. } => format!("c{i}"),
             Family::Power => ["a", "e0", "b"][i].to_string(),
             Family::Saturating => ["a", "e_c"][i].to_string(),
+            Family::PolePolynomial { .. } => match i {
+                0 => "a".into(),
+                1 => "e0".into(),
+                _ => format!("c{}", i - 2),
+            },
         }
     }
 
@@ -96,6 +124,7 @@ impl Family {
             Family::Zero => false,
             Family::Polynomial { .. } => true,
             Family::Power | Family::Saturating => i == 0,
+            Family::PolePolynomial { .. } => i != 1,
         }
     }
 
@@ -106,6 +135,9 @@ impl Family {
                 Some("e0 must be > 0 (A would be singular at |E| = 0)")
             }
             (Family::Saturating, 1) if v <= 0.0 => Some("e_c must be > 0"),
+            (Family::PolePolynomial { .. }, 1) if v <= 0.0 => {
+                Some("e0 must be > 0 (A would be singular at |E| = 0)")
+            }
             _ => None,
         }
     }
@@ -158,6 +190,13 @@ impl Coef {
             }
             Family::Power => p[0] * (x + p[1]).powf(p[2]),
             Family::Saturating => p[0] / (1.0 + x / p[1]),
+            Family::PolePolynomial { degree } => {
+                let mut v = 0.0;
+                for i in (0..=degree as usize).rev() {
+                    v = v * x + p[i + 2];
+                }
+                p[0] / (x + p[1]) + v
+            }
         }
     }
 
@@ -186,6 +225,16 @@ impl Coef {
                 let q = 1.0 + x / p[1];
                 g[0] = 1.0 / q;
                 g[1] = p[0] * x / (p[1] * p[1] * q * q);
+            }
+            Family::PolePolynomial { degree } => {
+                let q = x + p[1];
+                g[0] = 1.0 / q;
+                g[1] = -p[0] / (q * q);
+                let mut xi = 1.0;
+                for gi in g.iter_mut().skip(2).take(degree as usize + 1) {
+                    *gi = xi;
+                    xi *= x;
+                }
             }
         }
         g

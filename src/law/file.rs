@@ -221,7 +221,9 @@ impl LawFile {
                 CoefFile {
                     family: c.family.name().to_string(),
                     degree: match c.family {
-                        Family::Polynomial { degree } => Some(degree),
+                        Family::Polynomial { degree } | Family::PolePolynomial { degree } => {
+                            Some(degree)
+                        }
                         _ => None,
                     },
                     params,
