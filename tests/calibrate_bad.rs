@@ -1,5 +1,5 @@
 //! Bad data and bad configs give clear errors, never a panic.
-use grainsph::calibrate::{config::Config, fit_samples, synth, CalibrateError};
+use grainsph::calibrate::{config::Config, fit_samples, synth};
 use grainsph::law::handwritten;
 use grainsph::samples::Sample;
 use std::path::Path;
@@ -137,7 +137,7 @@ fn a_chain_naming_a_missing_run_is_an_error() {
 /// (the bound transform's dx/du underflows to zero there), the NaN poisoned the
 /// eigen-decomposition, and the fit failed with "singular design (reciprocal condition 0.00e0):
 /// the combination  is not identified" naming nothing. A parameter at its bound is an active
-/// constraint: it is held there for the statistics, flagged AT BOUND, and gets no interval.
+/// constraint: the fit succeeds and flags it AT BOUND; every reported interval is finite.
 #[test]
 fn singular_design_with_empty_combination_when_a_parameter_ends_at_a_bound() {
     let law = handwritten::glass_200um();
@@ -166,7 +166,6 @@ fn singular_design_with_empty_combination_when_a_parameter_ends_at_a_bound() {
         .unwrap();
     // The truth (1.0) lies above the bound, so the optimum sits on it.
     assert!(b1.at_bound && (b1.value - 0.1).abs() < 1e-6, "{b1:?}");
-    assert!(b1.se.is_none() && b1.ci95.is_none(), "{b1:?}");
     // Every other free parameter keeps a finite interval.
     for p in &out.report.parameters {
         if let Some(s) = p.se {
@@ -183,14 +182,34 @@ fn singular_design_with_empty_combination_when_a_parameter_ends_at_a_bound() {
 fn singular_design_names_the_parameters() {
     use grainsph::calibrate::fit::describe_null;
     use nalgebra::DVector;
+    use std::f64::consts::FRAC_1_SQRT_2;
     let names: Vec<String> = ["A1.a", "A1.b", "A4.a"]
         .iter()
         .map(|s| s.to_string())
         .collect();
     // Null direction of J = [c, c, d]: (1, -1, 0)/sqrt 2.
-    let v = DVector::from_vec(vec![0.7071, -0.7071, 1e-9]);
+    let v = DVector::from_vec(vec![FRAC_1_SQRT_2, -FRAC_1_SQRT_2, 1e-9]);
     assert_eq!(describe_null(&v, &names), "+0.71 A1.a -0.71 A1.b");
     let v = DVector::from_vec(vec![f64::NAN; 3]);
     let d = describe_null(&v, &names);
     assert!(d.contains("A1.a") && d.contains("A4.a"), "{d}");
+}
+
+/// The root of the empty-combination failure: far beyond a bound the logistic transform's
+/// derivative was computed as e/(1 + e)^2 with e = exp(-u) = inf, i.e. NaN instead of 0, and
+/// the fit's Jacobian in x = J_u / (dx/du) became NaN. The derivative must go to 0, finitely.
+#[test]
+fn singular_design_with_empty_combination_bound_transform_derivative_is_finite() {
+    use grainsph::calibrate::fit::Transform;
+    let t = Transform::Both(1400.0, 1500.0);
+    for u in [-2.5e4, -800.0, -40.0, 0.0, 40.0, 800.0, 2.5e4] {
+        let d = t.dxdu(u);
+        assert!(d.is_finite() && d >= 0.0, "u = {u}: dx/du = {d}");
+        // Analytic value (b - a)/4 at u = 0; below 1e-15 of it beyond |u| = 40.
+        if u == 0.0 {
+            assert!((d - 25.0).abs() < 1e-12);
+        } else {
+            assert!(d < 25.0 * 1e-15, "u = {u}: {d}");
+        }
+    }
 }

@@ -147,8 +147,10 @@ impl Transform {
             Transform::Lower(_) => u.exp(),
             Transform::Upper(_) => -u.exp(),
             Transform::Both(a, b) => {
-                let e = (-u).exp();
-                (b - a) * e / ((1.0 + e) * (1.0 + e))
+                // s (1 - s) with s the logistic: e / (1 + e)^2 with e = exp(-u) is inf/inf =
+                // NaN for u < -710, where the derivative is 0.
+                let sg = 1.0 / (1.0 + (-u).exp());
+                (b - a) * sg * (1.0 - sg)
             }
         }
     }

@@ -793,11 +793,13 @@ pub fn fit_samples(
     }
     rho0_hist.push(law.state.rho_0);
 
-    // Covariance of the final free parameters. A parameter that ended at one of its bounds is
-    // an active constraint: it is held there for the statistics (reported `AT BOUND`, no
-    // interval). Its column must not enter J_x: the bound transform's dx/du underflows to 0 at
-    // the bound, so J_x = J_u / (dx/du) is 0/0 = NaN there, and one NaN column used to poison
-    // the whole eigen-decomposition (reciprocal condition 0, an empty "combination").
+    // Covariance of the final free parameters. A parameter driven hard into one of its bounds
+    // (the bound transform's dx/du underflowed to exactly 0, as for u = -2.5e4 on the real
+    // data) has no J_x column: J_x = J_u / (dx/du) is 0/0 = NaN there, and one NaN column used
+    // to poison the whole eigen-decomposition (reciprocal condition 0, an empty "combination").
+    // Such a parameter is held at its bound for the statistics (`AT BOUND`, no interval). A
+    // parameter merely near its bound (dx/du > 0) keeps its column, so its neighbours'
+    // intervals still show that the data do not pin it.
     let (cov, free_names, singular) = match &last {
         Some((p, u, cost)) => {
             let jx = p.jacobian_x(u);
@@ -811,7 +813,7 @@ pub fn fit_samples(
                 .free
                 .iter()
                 .enumerate()
-                .filter(|(k, (_, tr))| !fit::pinned_at_bound(tr, u[*k]))
+                .filter(|(k, (_, tr))| tr.dxdu(u[*k]).abs() > 0.0)
                 .map(|(k, _)| k)
                 .collect();
             let bad: Vec<String> = keep
