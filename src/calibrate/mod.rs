@@ -393,6 +393,11 @@ impl Ctx<'_> {
         for (k, &i) in free.iter().enumerate() {
             let d = &self.defs[i];
             let c = j0.column(k).norm();
+            // A parameter an earlier stage left at its bound has dx/du ~ 0, so its column in u
+            // is zero whatever the data: that says nothing about excitation.
+            if fit::pinned_at_bound(&tr[k].1, u0[k]) {
+                continue;
+            }
             if d.amplitude && !(c > 1e-12 * cmax.max(1e-300)) {
                 return Err(CalibrateError::Unexcited {
                     stage: name.into(),
@@ -446,7 +451,35 @@ pub fn held_out_runs(cfg: &Config, runs: &BTreeSet<String>) -> BTreeSet<String> 
     h
 }
 
+/// The samples with `data.stress_level` applied: the stress of each run matching a pattern
+/// multiplied by its factor (first match wins), the others unchanged.
+pub fn level_samples(cfg: &Config, samples: &[Sample]) -> Result<Vec<Sample>, CalibrateError> {
+    for (p, f) in &cfg.data.stress_level {
+        if !(f.is_finite() && *f > 0.0) {
+            return Err(CalibrateError::NoData(format!(
+                "data.stress_level[\"{p}\"] = {f}: a stress-level factor must be finite and > 0"
+            )));
+        }
+    }
+    Ok(samples
+        .iter()
+        .map(|s| {
+            let mut s = s.clone();
+            if let Some((_, f)) = cfg
+                .data
+                .stress_level
+                .iter()
+                .find(|(p, _)| config::glob_match(p, &s.run))
+            {
+                s.s *= *f;
+            }
+            s
+        })
+        .collect())
+}
+
 /// Fit the law of `cfg` to `samples` (no I/O). `cfg_path` names the config in errors.
+/// `data.stress_level` is applied here (see [`level_samples`]).
 pub fn fit_samples(
     cfg: &Config,
     samples: &[Sample],
@@ -454,6 +487,8 @@ pub fn fit_samples(
 ) -> Result<FitOutcome, CalibrateError> {
     let t_start = std::time::Instant::now();
     check_samples(samples, cfg.data.particle_density)?;
+    let leveled = level_samples(cfg, samples)?;
+    let samples = leveled.as_slice();
     if samples.is_empty() {
         return Err(CalibrateError::NoData("the sample files are empty".into()));
     }
@@ -758,34 +793,56 @@ pub fn fit_samples(
     }
     rho0_hist.push(law.state.rho_0);
 
-    // Covariance of the final free parameters.
+    // Covariance of the final free parameters. A parameter driven hard into one of its bounds
+    // (the bound transform's dx/du underflowed to exactly 0, as for u = -2.5e4 on the real
+    // data) has no J_x column: J_x = J_u / (dx/du) is 0/0 = NaN there, and one NaN column used
+    // to poison the whole eigen-decomposition (reciprocal condition 0, an empty "combination").
+    // Such a parameter is held at its bound for the statistics (`AT BOUND`, no interval). A
+    // parameter merely near its bound (dx/du > 0) keeps its column, so its neighbours'
+    // intervals still show that the data do not pin it.
     let (cov, free_names, singular) = match &last {
         Some((p, u, cost)) => {
             let jx = p.jacobian_x(u);
-            let (cov, rcond, null) = fit::covariance(&jx, *cost);
-            let names: Vec<String> = p
+            let name_of = |t: Target| {
+                defs.iter()
+                    .find(|d| d.target == t)
+                    .map(|d| d.name.clone())
+                    .unwrap_or_default()
+            };
+            let keep: Vec<usize> = p
                 .free
                 .iter()
-                .map(|(t, _)| {
-                    defs.iter()
-                        .find(|d| d.target == *t)
-                        .map(|d| d.name.clone())
-                        .unwrap_or_default()
-                })
+                .enumerate()
+                .filter(|(k, (_, tr))| tr.dxdu(u[*k]).abs() > 0.0)
+                .map(|(k, _)| k)
                 .collect();
-            let mut order: Vec<usize> = (0..null.len()).collect();
-            order.sort_by(|&a, &b| null[b].abs().total_cmp(&null[a].abs()));
-            let combo: Vec<String> = order
+            let bad: Vec<String> = keep
                 .iter()
-                .take(3)
-                .filter(|&&k| null[k].abs() > 0.1)
-                .map(|&k| format!("{:+.2} {}", null[k], names[k]))
+                .filter(|&&k| jx.column(k).iter().any(|v| !v.is_finite()))
+                .map(|&k| name_of(p.free[k].0))
                 .collect();
-            (cov, names, (rcond, combo.join(" ")))
+            if !bad.is_empty() {
+                return Err(CalibrateError::Singular {
+                    stage: "joint".into(),
+                    rcond: f64::NAN,
+                    combo: format!(
+                        "(non-finite Jacobian columns of {}: the stress is not differentiable there)",
+                        bad.join(", ")
+                    ),
+                });
+            }
+            let jk = jx.select_columns(keep.iter());
+            let (cov, rcond, null) = fit::covariance(&jk, *cost);
+            let names: Vec<String> = keep.iter().map(|&k| name_of(p.free[k].0)).collect();
+            (
+                cov,
+                names.clone(),
+                (rcond, fit::describe_null(&null, &names)),
+            )
         }
         None => (DMatrix::zeros(0, 0), vec![], (1.0, String::new())),
     };
-    if singular.0 < 1e-10 {
+    if !(singular.0 >= 1e-10) {
         return Err(CalibrateError::Singular {
             stage: "joint".into(),
             rcond: singular.0,
@@ -936,7 +993,7 @@ pub fn run_fit(
             path: dir.clone(),
             cause,
         })?;
-        let n = report::plots(&outcome, &samples, &dir)?;
+        let n = report::plots(&outcome, &level_samples(&cfg, &samples)?, &dir)?;
         msg.push_str(&format!("\n{n} plots in {}", dir.display()));
     }
     msg.push_str(&format!(
