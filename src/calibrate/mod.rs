@@ -553,6 +553,7 @@ pub fn fit_samples(
     };
 
     // Stage 1: state equation (no strain needed).
+    let mut state_stats: Option<(Vec<String>, DMatrix<f64>, f64)> = None;
     {
         let sr = stage_runs(&cfg.stages.state);
         let fs: Vec<FitSample> = train_idx
@@ -570,16 +571,20 @@ pub fn fit_samples(
                 }
             })
             .collect();
-        ctx.stage(
-            "state",
-            0,
-            Kind::State,
-            fs,
-            sr,
-            free_of(&is_state),
-            &mut law,
-            None,
-        )?;
+        let free = free_of(&is_state);
+        let names: Vec<String> = free.iter().map(|&i| defs[i].name.clone()).collect();
+        if let Some((p, u, cost)) =
+            ctx.stage("state", 0, Kind::State, fs, sr, free, &mut law, None)?
+        {
+            // Intervals of the state-equation parameters from their own stage: used when the
+            // joint stage leaves them fixed (joint_state = false), so they still get an error.
+            let (cov, _, _) = fit::covariance(&p.jacobian_x(&u), cost);
+            state_stats = Some((
+                names,
+                cov,
+                (p.n_residuals() as f64 - u.len() as f64).max(1.0),
+            ));
+        }
     }
 
     let all_samples = Arc::new(samples.to_vec());
@@ -914,6 +919,21 @@ pub fn fit_samples(
             .unwrap_or((0, 0.0)),
         t_start.elapsed().as_secs_f64(),
     );
+    let mut rep = rep;
+    if let Some((names, scov, dof)) = &state_stats {
+        let t = fit::t975(*dof);
+        for pr in rep
+            .parameters
+            .iter_mut()
+            .filter(|pr| pr.se.is_none() && !pr.fixed)
+        {
+            if let Some(k) = names.iter().position(|n| *n == pr.name) {
+                let se = scov[(k, k)].max(0.0).sqrt();
+                pr.se = Some(se);
+                pr.ci95 = Some([pr.value - t * se, pr.value + t * se]);
+            }
+        }
+    }
     let _ = Family::Zero;
     Ok(FitOutcome {
         law: law_out,

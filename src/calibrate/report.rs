@@ -20,7 +20,8 @@ pub struct ParamReport {
     pub unit: String,
     /// Fitted (or fixed) value.
     pub value: f64,
-    /// Standard error (None: fixed, or not refined in the final stage).
+    /// Standard error (None: fixed). From the final (joint) stage; state-equation parameters
+    /// the joint stage leaves fixed (`joint_state = false`) take theirs from the state stage.
     pub se: Option<f64>,
     /// 95 % confidence interval.
     pub ci95: Option<[f64; 2]>,
