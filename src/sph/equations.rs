@@ -161,6 +161,14 @@ pub struct Sph<L: ConstitutiveLaw> {
     nb: Vec<Nb>,
     /// Pair buffer: acceleration of the owner due to the neighbour, and dW/dr / r, per pair.
     pairs: Vec<[f64; 4]>,
+    /// Per-evaluation compaction of the Verlet lists to the entries within 2 h_ij, as
+    /// (neighbour, pair index) in the same CSR slots as the Verlet list: all of them
+    /// (`act`, for the gather) and those the particle owns (`own`, for the pair pass).
+    /// The skin entries (about 30 % of a list) then cost one distance test per step.
+    act: Vec<[u32; 2]>,
+    own: Vec<[u32; 2]>,
+    /// Entries of `act` and `own` used by each real particle.
+    act_n: Vec<[u32; 2]>,
     // Per real particle.
     pub(crate) h: Vec<f64>,
     pub(crate) sigma: Vec<Matrix3<f64>>,
@@ -290,6 +298,9 @@ impl<L: ConstitutiveLaw> Sph<L> {
             rho_h_floor,
             nb: Vec::new(),
             pairs: Vec::new(),
+            act: Vec::new(),
+            own: Vec::new(),
+            act_n: Vec::new(),
             h: Vec::new(),
             sigma: Vec::new(),
             d: Vec::new(),
@@ -538,40 +549,64 @@ impl<L: ConstitutiveLaw> Sph<L> {
         f.e.resize(n, Matrix3::zeros());
         let summation = self.s.density == DensityMode::Summation;
         let fast = avx512_available();
-        // Phase 1: each pair once, by its owner (expensive part: kernel, viscosity, stress).
+        // Phase 1: compact each list to the entries within 2 h_ij, then compute each pair
+        // once, by its owner (expensive part: kernel, viscosity, stress).
         {
             let total = *nl.pair_off.last().unwrap_or(&0);
             self.pairs.resize(total, [0.0; 4]);
+            let m = nl.list.len();
+            self.act.resize(m, [0; 2]);
+            self.own.resize(m, [0; 2]);
+            self.act_n.resize(n, [0; 2]);
             const CHUNK: usize = 256;
-            let mut tasks: Vec<(usize, &mut [[f64; 4]])> = Vec::with_capacity(n / CHUNK + 1);
-            let mut rest: &mut [[f64; 4]] = &mut self.pairs;
+            type Task<'t> = (
+                usize,
+                &'t mut [[f64; 4]],
+                &'t mut [[u32; 2]],
+                &'t mut [[u32; 2]],
+                &'t mut [[u32; 2]],
+            );
+            let mut tasks: Vec<Task> = Vec::with_capacity(n / CHUNK + 1);
+            let mut rp: &mut [[f64; 4]] = &mut self.pairs;
+            let mut ra: &mut [[u32; 2]] = &mut self.act;
+            let mut ro: &mut [[u32; 2]] = &mut self.own;
+            let mut rn: &mut [[u32; 2]] = &mut self.act_n;
             let mut a = 0;
             while a < n {
                 let b = (a + CHUNK).min(n);
-                let (head, tail) = rest.split_at_mut(nl.pair_off[b] - nl.pair_off[a]);
-                tasks.push((a, head));
-                rest = tail;
+                let (hp, tp) = rp.split_at_mut(nl.pair_off[b] - nl.pair_off[a]);
+                let (ha, ta) = ra.split_at_mut(nl.offsets[b] - nl.offsets[a]);
+                let (ho, to) = ro.split_at_mut(nl.offsets[b] - nl.offsets[a]);
+                let (hn, tn) = rn.split_at_mut(b - a);
+                tasks.push((a, hp, ha, ho, hn));
+                (rp, ra, ro, rn) = (tp, ta, to, tn);
                 a = b;
             }
-            tasks.into_par_iter().for_each(|(a, out)| {
-                let b = (a + CHUNK).min(n);
-                let base = nl.pair_off[a];
-                for i in a..b {
-                    let ai = ctx.nb[i];
-                    let list = nl.of(i);
-                    let pid = &nl.pidx[nl.offsets[i]..nl.offsets[i + 1]];
-                    owned_pairs(
-                        &ctx,
-                        &ai,
-                        list,
-                        pid,
-                        &mut out[nl.pair_off[i] - base..],
-                        fast,
-                    );
-                }
-            });
+            tasks
+                .into_par_iter()
+                .for_each(|(a, pout, aout, oout, nout)| {
+                    let pbase = nl.pair_off[a];
+                    let lbase = nl.offsets[a];
+                    for (k, cnt) in nout.iter_mut().enumerate() {
+                        let i = a + k;
+                        let ai = ctx.nb[i];
+                        let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
+                        *cnt = phase1(
+                            &ctx,
+                            &ai,
+                            &nl.list[s..e],
+                            &nl.pidx[s..e],
+                            &mut aout[s - lbase..e - lbase],
+                            &mut oout[s - lbase..e - lbase],
+                            pout,
+                            pbase,
+                            fast,
+                        );
+                    }
+                });
         }
         let pairs = &self.pairs;
+        let (act, act_n) = (&self.act, &self.act_n);
         let inter: u64 = (
             &mut f.x[..],
             &mut f.v[..],
@@ -585,8 +620,9 @@ impl<L: ConstitutiveLaw> Sph<L> {
             .enumerate()
             .map(|(i, (fx, fv, fr, fe, li, di, nni))| {
                 let ai = ctx.nb[i];
-                let pid = &nl.pidx[nl.offsets[i]..nl.offsets[i + 1]];
-                let sm = neighbour_sums(&ctx, nl.of(i), pid, pairs, &ai, fast);
+                let s = nl.offsets[i];
+                let act = &act[s..s + act_n[i][0] as usize];
+                let sm = neighbour_sums(&ctx, act, pairs, &ai, fast);
                 let (a, drho, lr, mm, cnt) = (sm.a, sm.drho, sm.lr, sm.mm, sm.cnt);
                 let lr = Matrix3::new(
                     lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8],
@@ -726,50 +762,106 @@ struct Sums {
     cnt: u32,
 }
 
-/// Phase 1 for one particle: compute its owned pairs into `out` (in list order).
+/// Phase 1 for one particle: compact its list into `act` (entries within 2 h_ij) and `own`
+/// (those it owns), then compute its owned pairs into the pair buffer `out` (which starts
+/// at pair index `base`). Returns the entries of `act` and `own`. The distance test is
+/// symmetric bit for bit (same r^2 and h_ij from either side), so a pair the owner skips
+/// is skipped by the neighbour too and its stale slot is never read.
 #[inline(always)]
-fn owned_impl<const D: u8>(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]]) {
-    let mut k = 0;
-    for (&j, &p) in list.iter().zip(pid) {
-        if p & NOT_OWNER == 0 {
-            let q = ctx.pair_d::<D>(ai, j as usize);
-            out[k] = [q.acc[0], q.acc[1], q.acc[2], q.fac];
-            k += 1;
-        }
+#[allow(clippy::too_many_arguments)]
+fn phase1_impl<const D: u8>(
+    ctx: &Ctx,
+    ai: &Nb,
+    list: &[u32],
+    pid: &[u32],
+    act: &mut [[u32; 2]],
+    own: &mut [[u32; 2]],
+    out: &mut [[f64; 4]],
+    base: usize,
+) -> [u32; 2] {
+    let (mut ka, mut ko) = (0usize, 0usize);
+    for (e, (&j, &p)) in list.iter().zip(pid).enumerate() {
+        let b = &ctx.nb[j as usize];
+        let d = [ai.x[0] - b.x[0], ai.x[1] - b.x[1], ai.x[2] - b.x[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let hb = 0.5 * (ai.h + b.h);
+        let inside = r2 < 4.0 * hb * hb;
+        // Branch-free append (skin entries and ownership are unpredictable): always
+        // write, advance only when kept. ka, ko <= e < len, so the writes stay in range.
+        act[ka.min(e)] = [j, p];
+        ka += inside as usize;
+        own[ko.min(e)] = [j, p];
+        ko += (inside & (p & NOT_OWNER == 0)) as usize;
     }
+    for &[j, p] in &own[..ko] {
+        let q = ctx.pair_d::<D>(ai, j as usize);
+        out[p as usize - base] = [q.acc[0], q.acc[1], q.acc[2], q.fac];
+    }
+    [ka as u32, ko as u32]
 }
 
 #[inline(always)]
-fn owned_generic(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]]) {
+#[allow(clippy::too_many_arguments)]
+fn phase1_generic(
+    ctx: &Ctx,
+    ai: &Nb,
+    list: &[u32],
+    pid: &[u32],
+    act: &mut [[u32; 2]],
+    own: &mut [[u32; 2]],
+    out: &mut [[f64; 4]],
+    base: usize,
+) -> [u32; 2] {
     match ctx.dim {
-        Dim::One => owned_impl::<1>(ctx, ai, list, pid, out),
-        Dim::Two => owned_impl::<2>(ctx, ai, list, pid, out),
-        Dim::Three => owned_impl::<3>(ctx, ai, list, pid, out),
+        Dim::One => phase1_impl::<1>(ctx, ai, list, pid, act, own, out, base),
+        Dim::Two => phase1_impl::<2>(ctx, ai, list, pid, act, own, out, base),
+        Dim::Three => phase1_impl::<3>(ctx, ai, list, pid, act, own, out, base),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2")]
-unsafe fn owned_avx512(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]]) {
-    owned_generic(ctx, ai, list, pid, out)
+#[allow(clippy::too_many_arguments)]
+unsafe fn phase1_avx512(
+    ctx: &Ctx,
+    ai: &Nb,
+    list: &[u32],
+    pid: &[u32],
+    act: &mut [[u32; 2]],
+    own: &mut [[u32; 2]],
+    out: &mut [[f64; 4]],
+    base: usize,
+) -> [u32; 2] {
+    phase1_generic(ctx, ai, list, pid, act, own, out, base)
 }
 
 #[inline(always)]
-fn owned_pairs(ctx: &Ctx, ai: &Nb, list: &[u32], pid: &[u32], out: &mut [[f64; 4]], fast: bool) {
+#[allow(clippy::too_many_arguments)]
+fn phase1(
+    ctx: &Ctx,
+    ai: &Nb,
+    list: &[u32],
+    pid: &[u32],
+    act: &mut [[u32; 2]],
+    own: &mut [[u32; 2]],
+    out: &mut [[f64; 4]],
+    base: usize,
+    fast: bool,
+) -> [u32; 2] {
     #[cfg(target_arch = "x86_64")]
     if fast {
         // SAFETY: `fast` is true only when the CPU reports avx512f and avx512vl.
-        return unsafe { owned_avx512(ctx, ai, list, pid, out) };
+        return unsafe { phase1_avx512(ctx, ai, list, pid, act, own, out, base) };
     }
     let _ = fast;
-    owned_generic(ctx, ai, list, pid, out)
+    phase1_generic(ctx, ai, list, pid, act, own, out, base)
 }
 
 /// Phase 2 for one particle: gather its sums from the pair buffer (the neighbour's own
 /// pairs enter with the opposite sign: the pair term is antisymmetric) and the cheap
 /// kinematic terms (continuity, velocity gradient, moment matrix).
 #[inline(always)]
-fn sums_impl(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
+fn sums_impl(ctx: &Ctx, act: &[[u32; 2]], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
     let mut a = Vector3::zeros();
     let mut drho = 0.0;
     // Sums for l_raw = -sum V_j v_ij r_ij^T fac and M = -sum V_j r_ij r_ij^T fac.
@@ -777,7 +869,7 @@ fn sums_impl(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) 
     let mut mm = [0.0f64; 6];
     let mut cnt = 0u32;
     let (xi, vi) = (ai.xv(), ai.vv());
-    for (&j, &p) in list.iter().zip(pid) {
+    for &[j, p] in act {
         let b = &ctx.nb[j as usize];
         let q = &pairs[(p & !NOT_OWNER) as usize];
         // +1 for the owner, -1 for the neighbour's pair (exact: a sign flip), branch-free
@@ -818,8 +910,8 @@ fn sums_impl(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) 
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx2")]
-unsafe fn sums_avx512(ctx: &Ctx, list: &[u32], pid: &[u32], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
-    sums_impl(ctx, list, pid, pairs, ai)
+unsafe fn sums_avx512(ctx: &Ctx, act: &[[u32; 2]], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
+    sums_impl(ctx, act, pairs, ai)
 }
 
 /// Whether the AVX-512 path can run on this CPU (same operations in the same order as the
@@ -836,21 +928,14 @@ fn avx512_available() -> bool {
 }
 
 #[inline(always)]
-fn neighbour_sums(
-    ctx: &Ctx,
-    list: &[u32],
-    pid: &[u32],
-    pairs: &[[f64; 4]],
-    ai: &Nb,
-    fast: bool,
-) -> Sums {
+fn neighbour_sums(ctx: &Ctx, act: &[[u32; 2]], pairs: &[[f64; 4]], ai: &Nb, fast: bool) -> Sums {
     #[cfg(target_arch = "x86_64")]
     if fast {
         // SAFETY: `fast` is true only when the CPU reports avx512f and avx512vl.
-        return unsafe { sums_avx512(ctx, list, pid, pairs, ai) };
+        return unsafe { sums_avx512(ctx, act, pairs, ai) };
     }
     let _ = fast;
-    sums_impl(ctx, list, pid, pairs, ai)
+    sums_impl(ctx, act, pairs, ai)
 }
 
 /// l = l_raw M^-1 when the correction is on and M is well conditioned, else l_raw.
