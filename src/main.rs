@@ -48,6 +48,32 @@ enum Cmd {
         #[arg(long, value_delimiter = ',', default_value = "10000,100000")]
         sizes: Vec<usize>,
     },
+    /// Run a scene file (hopper, pile, ...): outputs, measurements and summary.json in OUTDIR.
+    Run {
+        /// Scene file (TOML); optional with --resume (the checkpoint names it).
+        scene: Option<std::path::PathBuf>,
+        /// Law file replacing the scene's grains.law.
+        #[arg(long)]
+        law: Option<std::path::PathBuf>,
+        /// Output folder.
+        #[arg(short, long, default_value = "out/run")]
+        out: std::path::PathBuf,
+        /// Override a scene key: --set geometry.slit.width=0.008 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Continue the run in OUTDIR from its checkpoint.json.
+        #[arg(long, value_name = "OUTDIR")]
+        resume: Option<std::path::PathBuf>,
+        /// Stop (writing a checkpoint) at this simulation time, s: an interrupted run.
+        #[arg(long, hide = true)]
+        stop_at: Option<f64>,
+        /// Skip the PNG figures.
+        #[arg(long)]
+        no_figures: bool,
+    },
     /// Benchmark the SPH core on a 3D granular block (10^4 and 10^5 particles by default).
     Bench {
         /// Print JSON instead of a table.
@@ -99,6 +125,30 @@ fn main() {
         Cmd::BenchFit { sizes } => grainsph::calibrate::bench::run_bench_fit(&sizes)
             .map(|m| println!("{m}"))
             .map_err(Into::into),
+        Cmd::Run {
+            scene,
+            law,
+            out,
+            set,
+            quiet,
+            resume,
+            stop_at,
+            no_figures,
+        } => {
+            let opts = grainsph::scene::run::RunOptions {
+                scene,
+                law,
+                out: resume.clone().unwrap_or(out),
+                overrides: set,
+                quiet,
+                resume: resume.is_some(),
+                stop_at,
+                no_figures,
+            };
+            grainsph::scene::run::run(&opts)
+                .map(|s| println!("{}", grainsph::scene::run::report(&s)))
+                .map_err(Into::into)
+        }
         Cmd::Bench {
             json,
             particles,

@@ -3,6 +3,7 @@
 //! whole before step 0.
 
 pub mod build;
+pub mod run;
 pub mod schema;
 pub mod units;
 mod validate;

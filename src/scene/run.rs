@@ -1,0 +1,1165 @@
+//! The scene runner behind `grainsph run`: builds particles, walls and solver settings from a
+//! loaded scene, runs its stages with a progress bar, writes the HDF5 + XDMF series, snapshots,
+//! checkpoints, the measurements and `summary.json`. Layout of the outputs: `docs/scenes.md`.
+
+use super::build::{lattice_fill, ExitShape, Pour};
+use super::schema::*;
+use super::{LoadedScene, SceneError};
+use crate::law::file::{sha256_file, sha256_hex, LawFileError};
+use crate::law::{ConstitutiveLaw, LawFile, YuuUmekage};
+use crate::measure::{self, MeasureError};
+use crate::output::particles::{Frame, SeriesWriter};
+use crate::output::OutputError;
+use crate::plot::{self, PlotError, Segment, Series};
+use crate::sph::{
+    Boundaries, Checkpoint, Dim, DtMode, Outflow, Particles, Periodic, Scheme, Settings, Solver,
+    SphError, Wall, WallExtent,
+};
+use nalgebra::{Matrix3, Vector3};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// Errors of a run; each names the file or key involved.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scene could not be loaded.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The law file could not be loaded.
+    #[error(transparent)]
+    Law(#[from] LawFileError),
+    /// The solver refused the set-up or stopped.
+    #[error("solver: {0}")]
+    Sph(#[from] SphError),
+    /// Writing particle output failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// Drawing a figure failed.
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    /// File system failure.
+    #[error("{path}: {cause}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        cause: std::io::Error,
+    },
+    /// A checkpoint could not be read or does not belong to this scene.
+    #[error("{path}: {msg}")]
+    Checkpoint {
+        /// File.
+        path: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
+    /// The scene asks for something the runner does not implement.
+    #[error("{key}: {msg}")]
+    Unsupported {
+        /// Scene key.
+        key: String,
+        /// What is missing.
+        msg: String,
+    },
+}
+
+/// Options of one run (the command line of `grainsph run`).
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Scene file (may be omitted with `resume`: the checkpoint names it).
+    pub scene: Option<PathBuf>,
+    /// Law file replacing the scene's `grains.law`.
+    pub law: Option<PathBuf>,
+    /// Output folder.
+    pub out: PathBuf,
+    /// `key=value` overrides.
+    pub overrides: Vec<String>,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Continue from `OUT/checkpoint.json`.
+    pub resume: bool,
+    /// Stop (after writing a checkpoint) at the first step at or after this simulation time:
+    /// simulates an interrupted run (used by the restart test).
+    pub stop_at: Option<f64>,
+    /// Skip the PNG figures (tests).
+    pub no_figures: bool,
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
+    move |cause| RunError::Io {
+        path: path.to_path_buf(),
+        cause,
+    }
+}
+
+fn si3(v: &[super::units::Length; 3]) -> Vector3<f64> {
+    Vector3::new(v[0].si, v[1].si, v[2].si)
+}
+
+/// Everything derived from the scene before step 0 (deterministic: a resumed run rebuilds it).
+pub struct Setup {
+    /// The loaded scene.
+    pub loaded: LoadedScene,
+    /// Initial particles.
+    pub particles: Particles,
+    /// Walls, periodic axes, outflow.
+    pub boundaries: Boundaries,
+    /// Solver settings.
+    pub settings: Settings,
+    /// Pouring sources (name, state).
+    pub pours: Vec<(String, Pour)>,
+    /// The law (rate terms zeroed when `physics.rate_stress = false`).
+    pub law: YuuUmekage,
+    /// Initial IP spacing, m.
+    pub h0: f64,
+    /// IP mass, kg (kg/m in 2D).
+    pub m0: f64,
+}
+
+fn build_law(l: &LoadedScene) -> Result<YuuUmekage, RunError> {
+    let mut lf = LawFile::load(&l.law_path)?;
+    if !l.scene.physics.rate_stress {
+        // "Rate stress off" is the law without its rate term (Eqs. 23-24): B1 = B2 = 0.
+        lf.rate.b1.value = 0.0;
+        lf.rate.b2.value = 0.0;
+    }
+    Ok(lf.to_law(&l.law_path)?)
+}
+
+/// Build particles, boundaries and settings for a loaded scene.
+pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
+    let s = &loaded.scene;
+    if s.physics.air {
+        return Err(RunError::Unsupported {
+            key: "physics.air".into(),
+            msg: "air coupling is not implemented yet; run with physics.air = false".into(),
+        });
+    }
+    if let Some(p) = &s.solver.preset {
+        return Err(RunError::Unsupported {
+            key: "solver.preset".into(),
+            msg: format!("preset '{p}' is not implemented; give the solver keys explicitly"),
+        });
+    }
+    let law = build_law(&loaded)?;
+    let two_d = s.domain.dimension == Dimensionality::TwoD;
+    let dim = if two_d { Dim::Two } else { Dim::Three };
+    let rho_p = s.grains.density.si;
+    let fills: Vec<(&String, Vector3<f64>, Vector3<f64>, f64)> = s
+        .sources
+        .iter()
+        .filter_map(|(n, src)| match src {
+            Source::Fill { min, max, packing } => Some((n, si3(min), si3(max), *packing)),
+            _ => None,
+        })
+        .collect();
+    let h0 = match (s.resolution.h0, s.resolution.ip_count) {
+        (Some(h), _) => h.si,
+        (None, Some(n)) => {
+            // h0 from the IP count of the initial fills: one IP per h0^d of fill.
+            let vol: f64 = fills
+                .iter()
+                .map(|(_, a, b, _)| {
+                    let d = b - a;
+                    if two_d {
+                        d.x * d.z
+                    } else {
+                        d.x * d.y * d.z
+                    }
+                })
+                .sum();
+            if vol <= 0.0 {
+                return Err(RunError::Unsupported {
+                    key: "resolution.ip_count".into(),
+                    msg: "needs a fill source to derive h0; give resolution.h0".into(),
+                });
+            }
+            (vol / n as f64).powf(if two_d { 0.5 } else { 1.0 / 3.0 })
+        }
+        _ => unreachable!("validated: exactly one of h0 and ip_count"),
+    };
+    let mut particles = Particles::new();
+    let mut m0 = None;
+    for (_, lo, hi, packing) in &fills {
+        let lat = lattice_fill(
+            [lo.x, lo.y, lo.z],
+            [hi.x, hi.y, hi.z],
+            h0,
+            two_d,
+        );
+        let cell = lat.cell_volume();
+        // m0 = packing rho_p dV of the first fill; later fills keep m0 and get the density
+        // that makes their lattice carry their packing: rho = m0 / dV.
+        let m = *m0.get_or_insert(packing * rho_p * cell);
+        let rho = m / cell;
+        for p in &lat.positions {
+            let y = if two_d { 0.0 } else { p[1] };
+            particles.push(Vector3::new(p[0], y, p[2]), Vector3::zeros(), rho);
+        }
+    }
+    let dom_lo = si3(&s.domain.min);
+    let dom_hi = si3(&s.domain.max);
+    let mut pours = Vec::new();
+    for (name, src) in &s.sources {
+        if let Source::Pour {
+            center,
+            diameter,
+            speed,
+            mass_rate,
+            packing,
+            start,
+            stop,
+        } = src
+        {
+            let m = *m0.get_or_insert(packing * rho_p * h0.powi(if two_d { 2 } else { 3 }));
+            let c = si3(center);
+            let shape = match s.domain.dimension {
+                Dimensionality::ThreeD => ExitShape::Disc,
+                // Half a spacing off the front and back walls, like a lattice fill.
+                Dimensionality::Slab => ExitShape::Strip {
+                    y_min: dom_lo.y + 0.5 * h0,
+                    y_max: dom_hi.y - 0.5 * h0,
+                },
+                Dimensionality::TwoD => ExitShape::Segment,
+            };
+            pours.push((
+                name.clone(),
+                Pour {
+                    center: [c.x, if two_d { 0.0 } else { c.y }, c.z],
+                    radius: diameter.si / 2.0,
+                    speed: speed.si,
+                    m0: m,
+                    mass_rate: mass_rate.si,
+                    window: (start.map(|t| t.si).unwrap_or(0.0), stop.si),
+                    shape,
+                    seed: s.seed ^ hash_name(name),
+                    emitted: 0,
+                },
+            ));
+        }
+    }
+    let m0 = m0.expect("validated: at least one source");
+    let boundaries = build_walls(s, h0)?;
+    let sv = &s.solver;
+    let settings = Settings {
+        dim,
+        m0,
+        // The solver's support is 2h with h = h_factor (m0/rho)^(1/d) ~ h_factor h0, so a
+        // support of `support_factor` h0 is h_factor = support_factor / 2.
+        h_factor: sv.support_factor / 2.0,
+        scheme: match sv.integrator {
+            Integrator::Euler => Scheme::Euler,
+            Integrator::Leapfrog => Scheme::Leapfrog,
+            Integrator::Rk4 => Scheme::Rk4,
+        },
+        courant: sv.courant,
+        dt: match sv.dt_fixed {
+            Some(t) => DtMode::Fixed(t.si),
+            None => DtMode::Adaptive,
+        },
+        alpha: sv.viscosity.alpha,
+        beta: sv.viscosity.beta,
+        gravity: Vector3::from(s.domain.gravity),
+        ..Settings::default()
+    };
+    Ok(Setup {
+        loaded,
+        particles,
+        boundaries,
+        settings,
+        pours,
+        law,
+        h0,
+        m0,
+    })
+}
+
+fn hash_name(n: &str) -> u64 {
+    // FNV-1a: a stable per-source seed offset (std's hasher is not stable across versions).
+    n.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+fn rect(name: &str, c: Vector3<f64>, n: Vector3<f64>, u: Vector3<f64>, hu: f64, hv: f64, mu: f64) -> Wall {
+    Wall::plane(name, c, n)
+        .with_extent(WallExtent::Rect {
+            u,
+            half_u: hu,
+            half_v: hv,
+        })
+        .with_friction(mu)
+}
+
+/// Walls from the geometry: box side walls and floor (rectangles), slit floors as two floor
+/// segments plus the gate over the slit (a wall named after the part), orifice floors as four
+/// rectangles around a square hole of the orifice's area (the solver has no annulus extent),
+/// plates as discs; front/back walls or a periodic depth for slabs; outflow outside the domain.
+fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
+    let mut b = Boundaries::none();
+    let lo = si3(&s.domain.min);
+    let hi = si3(&s.domain.max);
+    let two_d = s.domain.dimension == Dimensionality::TwoD;
+    let slab = s.domain.dimension == Dimensionality::Slab;
+    let (ex, ey, ez) = (Vector3::x(), Vector3::y(), Vector3::z());
+    // Depth half-width of floors: the domain's (2D: any, y is 0).
+    let ymid = if two_d { 0.0 } else { 0.5 * (lo.y + hi.y) };
+    let yhalf = if two_d { 1.0 } else { 0.5 * (hi.y - lo.y) };
+    if slab {
+        match s.domain.depth_boundary {
+            DepthBoundary::Walls => {
+                let mu = s.domain.front_back_friction;
+                b.add_wall(Wall::plane("front", lo, ey).with_friction(mu));
+                b.add_wall(Wall::plane("back", hi, -ey).with_friction(mu));
+            }
+            DepthBoundary::Periodic => b.periodic.push(Periodic {
+                axis: 1,
+                lo: lo.y,
+                hi: hi.y,
+            }),
+        }
+    }
+    let floor_heights: Vec<f64> = s
+        .geometry
+        .values()
+        .filter_map(|p| match p {
+            Part::SlitFloor { z, .. } | Part::OrificeFloor { z, .. } => Some(z.si),
+            _ => None,
+        })
+        .collect();
+    for (name, p) in &s.geometry {
+        match p {
+            Part::Box { min, max, friction } => {
+                let (a, c) = (si3(min), si3(max));
+                let m = 0.5 * (a + c);
+                let half = 0.5 * (c - a);
+                let (yc, yh) = if two_d { (0.0, 1.0) } else { (m.y, half.y) };
+                b.add_wall(rect(&format!("{name}.x-"), Vector3::new(a.x, yc, m.z), ex, ez, half.z, yh, *friction));
+                b.add_wall(rect(&format!("{name}.x+"), Vector3::new(c.x, yc, m.z), -ex, ez, half.z, yh, *friction));
+                if s.domain.dimension == Dimensionality::ThreeD {
+                    b.add_wall(rect(&format!("{name}.y-"), Vector3::new(m.x, a.y, m.z), ey, ez, half.z, half.x, *friction));
+                    b.add_wall(rect(&format!("{name}.y+"), Vector3::new(m.x, c.y, m.z), -ey, ez, half.z, half.x, *friction));
+                }
+                // A box standing on a slit or orifice floor has that floor as its bottom.
+                if !floor_heights.iter().any(|z| (z - a.z).abs() < 1e-9) {
+                    b.add_wall(rect(&format!("{name}.floor"), Vector3::new(m.x, yc, a.z), ez, ex, half.x, yh, *friction));
+                }
+            }
+            Part::SlitFloor {
+                z,
+                x_min,
+                x_max,
+                center,
+                width,
+                gate,
+                friction,
+            } => {
+                let (z, c, w2) = (z.si, center.si, width.si / 2.0);
+                let (l0, l1) = (x_min.si, c - w2);
+                let (r0, r1) = (c + w2, x_max.si);
+                if l1 > l0 {
+                    b.add_wall(rect(&format!("{name}.left"), Vector3::new(0.5 * (l0 + l1), ymid, z), ez, ex, 0.5 * (l1 - l0), yhalf, *friction));
+                }
+                if r1 > r0 {
+                    b.add_wall(rect(&format!("{name}.right"), Vector3::new(0.5 * (r0 + r1), ymid, z), ez, ex, 0.5 * (r1 - r0), yhalf, *friction));
+                }
+                if *gate {
+                    b.add_wall(rect(name, Vector3::new(c, ymid, z), ez, ex, w2, yhalf, *friction));
+                }
+            }
+            Part::OrificeFloor {
+                z,
+                center,
+                diameter,
+                gate,
+                friction,
+            } => {
+                let (z, cx, cy) = (z.si, center[0].si, center[1].si);
+                // Square hole of the orifice's area: side a = sqrt(pi) D / 2.
+                let a2 = 0.25 * std::f64::consts::PI.sqrt() * diameter.si;
+                let (x0, x1, y0, y1) = (lo.x, hi.x, lo.y, hi.y);
+                let pieces = [
+                    ("x-", (x0, cx - a2), (y0, y1)),
+                    ("x+", (cx + a2, x1), (y0, y1)),
+                    ("y-", (cx - a2, cx + a2), (y0, cy - a2)),
+                    ("y+", (cx - a2, cx + a2), (cy + a2, y1)),
+                ];
+                for (tag, (xa, xb), (ya, yb)) in pieces {
+                    if xb > xa && yb > ya {
+                        b.add_wall(rect(&format!("{name}.{tag}"), Vector3::new(0.5 * (xa + xb), 0.5 * (ya + yb), z), ez, ex, 0.5 * (xb - xa), 0.5 * (yb - ya), *friction));
+                    }
+                }
+                if *gate {
+                    b.add_wall(rect(name, Vector3::new(cx, cy, z), ez, ex, a2, a2, *friction));
+                }
+            }
+            Part::Plate {
+                center,
+                diameter,
+                friction,
+            } => {
+                let c = si3(center);
+                if two_d {
+                    b.add_wall(rect(name, Vector3::new(c.x, 0.0, c.z), ez, ex, diameter.si / 2.0, 1.0, *friction));
+                } else {
+                    b.add_wall(
+                        Wall::plane(name, c, ez)
+                            .with_extent(WallExtent::Disc {
+                                radius: diameter.si / 2.0,
+                            })
+                            .with_friction(*friction),
+                    );
+                }
+            }
+        }
+    }
+    let _ = h0;
+    let big = 1e3;
+    let (olo, ohi) = if two_d {
+        (Vector3::new(lo.x, -big, lo.z), Vector3::new(hi.x, big, hi.z))
+    } else if slab && s.domain.depth_boundary == DepthBoundary::Periodic {
+        (Vector3::new(lo.x, -big, lo.z), Vector3::new(hi.x, big, hi.z))
+    } else {
+        (lo, hi)
+    };
+    b.outflow.push(Outflow::OutsideBox { lo: olo, hi: ohi });
+    Ok(b)
+}
+
+/// State of the runner beyond the solver's, checkpointed with it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct RunState {
+    /// Scene file, overrides (the --law override included) and the SHA-256 of the scene text.
+    scene_path: PathBuf,
+    overrides: Vec<String>,
+    scene_sha256: String,
+    solver: Checkpoint,
+    pours: Vec<(String, Pour)>,
+    /// Stage in progress and whether its start actions (opening gates) were done.
+    stage: usize,
+    stage_started: bool,
+    stage_t0: f64,
+    /// A settle stage ends only after its IPs have moved faster than the threshold once.
+    armed: bool,
+    t_open: Option<f64>,
+    /// (t, discharged mass) samples, and (t, mass in domain).
+    discharge: Vec<(f64, f64)>,
+    next_sample: f64,
+    next_output: f64,
+    next_checkpoint: f64,
+    snapshots_done: Vec<bool>,
+    stage_ends: Vec<(String, f64, u64)>,
+    wall_time_before: f64,
+    segment: usize,
+    mass_initial: f64,
+    /// Sum over steps of the particle count.
+    particle_steps: f64,
+}
+
+fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -> FrameData {
+    let p = s.particles();
+    let n = p.len();
+    let want = |f: &str| fields.iter().any(|x| x == f);
+    let t6 = |m: &Matrix3<f64>| [m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(1, 2)], m[(2, 0)]];
+    let stress = s.stress();
+    FrameData {
+        time: s.time(),
+        x: p.x.iter().map(|v| [v.x, v.y, v.z]).collect(),
+        v: if want("velocities") { p.v.iter().map(|v| [v.x, v.y, v.z]).collect() } else { vec![] },
+        rho: if want("density") { p.rho.clone() } else { vec![] },
+        h: if want("h") { s.smoothing_lengths() } else { vec![] },
+        mass: if want("mass") { vec![m0; n] } else { vec![] },
+        // The stress array is from the last evaluation; after an outflow removal it may be
+        // shorter than the state until the next one: pad with NaN rather than misalign.
+        sigma: if want("stress") {
+            (0..n).map(|i| stress.get(i).map(t6).unwrap_or([f64::NAN; 6])).collect()
+        } else {
+            vec![]
+        },
+        e: if want("strain") { p.e.iter().map(t6).collect() } else { vec![] },
+        fields: fields.to_vec(),
+    }
+}
+
+struct FrameData {
+    time: f64,
+    x: Vec<[f64; 3]>,
+    v: Vec<[f64; 3]>,
+    rho: Vec<f64>,
+    h: Vec<f64>,
+    mass: Vec<f64>,
+    sigma: Vec<[f64; 6]>,
+    e: Vec<[f64; 6]>,
+    fields: Vec<String>,
+}
+
+impl FrameData {
+    fn write(&self, w: &mut SeriesWriter) -> Result<(), OutputError> {
+        let has = |f: &str| self.fields.iter().any(|x| x == f);
+        let mut vectors = vec![];
+        if has("velocities") {
+            vectors.push(("velocities", self.v.as_slice()));
+        }
+        let mut scalars = vec![];
+        for (name, v) in [("density", &self.rho), ("h", &self.h), ("mass", &self.mass)] {
+            if has(name) {
+                scalars.push((name, v.as_slice()));
+            }
+        }
+        let mut tensors = vec![];
+        for (name, v) in [("stress", &self.sigma), ("strain", &self.e)] {
+            if has(name) {
+                tensors.push((name, v.as_slice()));
+            }
+        }
+        w.write(&Frame {
+            time: self.time,
+            positions: &self.x,
+            vectors,
+            scalars,
+            tensors,
+        })
+    }
+}
+
+/// Gated walls' x-z segments for the snapshots (enabled walls with a horizontal or x normal).
+fn wall_segments(b: &Boundaries) -> Vec<Segment> {
+    let mut out = vec![];
+    for w in b.walls.iter().filter(|w| w.enabled) {
+        let p = w.point;
+        let n = w.normal;
+        match &w.extent {
+            WallExtent::Rect { u, half_u, .. } => {
+                if n.y.abs() > 0.5 {
+                    continue;
+                }
+                let a = p - u * *half_u;
+                let c = p + u * *half_u;
+                out.push(((a.x, a.z), (c.x, c.z)));
+            }
+            WallExtent::Disc { radius } => out.push(((p.x - radius, p.z), (p.x + radius, p.z))),
+            WallExtent::Infinite => {}
+        }
+    }
+    out
+}
+
+fn discharged_mass<L: ConstitutiveLaw>(s: &Solver<L>, z_floor: Option<f64>, m0: f64) -> f64 {
+    match z_floor {
+        // Material below the slit floor has passed the slit (nothing climbs back up), plus
+        // whatever has left the domain.
+        Some(z) => m0 * s.particles().x.iter().filter(|x| x.z < z).count() as f64 + s.mass_out(),
+        None => s.mass_out(),
+    }
+}
+
+fn slit_of(s: &Scene) -> Option<(String, f64, f64, f64, f64, f64)> {
+    s.geometry.iter().find_map(|(n, p)| match p {
+        Part::SlitFloor {
+            z,
+            x_min,
+            x_max,
+            center,
+            width,
+            ..
+        } => Some((n.clone(), z.si, x_min.si, x_max.si, center.si, width.si)),
+        _ => None,
+    })
+}
+
+fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<(), RunError> {
+    let text = serde_json::to_string_pretty(v).map_err(|e| RunError::Checkpoint {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })?;
+    // Write then rename: an interrupted write never leaves a truncated checkpoint.
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text + "\n").map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// Run a scene (or resume one) and return the summary that was written to `OUT/summary.json`.
+pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
+    let out = &opts.out;
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let ck_path = out.join("checkpoint.json");
+    let resumed: Option<RunState> = if opts.resume {
+        let text = std::fs::read_to_string(&ck_path).map_err(io(&ck_path))?;
+        Some(serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
+            path: ck_path.clone(),
+            msg: format!("not a grainsph run checkpoint: {e}"),
+        })?)
+    } else {
+        None
+    };
+    let (scene_path, overrides) = match &resumed {
+        Some(r) => (r.scene_path.clone(), r.overrides.clone()),
+        None => {
+            let p = opts.scene.clone().ok_or_else(|| RunError::Unsupported {
+                key: "SCENE".into(),
+                msg: "a scene file is needed (or --resume OUTDIR)".into(),
+            })?;
+            let mut ov = opts.overrides.clone();
+            if let Some(l) = &opts.law {
+                // --law is an override of grains.law, made absolute (the scene's folder
+                // anchors relative paths).
+                let abs = std::path::absolute(l).map_err(io(l))?;
+                ov.push(format!("grains.law={}", toml::Value::String(abs.display().to_string())));
+            }
+            (p, ov)
+        }
+    };
+    let loaded = super::load(&scene_path, &overrides)?;
+    let scene_sha = sha256_hex(loaded.text.as_bytes());
+    if let Some(r) = &resumed {
+        if r.scene_sha256 != scene_sha {
+            return Err(RunError::Checkpoint {
+                path: ck_path.clone(),
+                msg: format!(
+                    "{} changed since the checkpoint was written (SHA-256 differs)",
+                    scene_path.display()
+                ),
+            });
+        }
+    }
+    let law_sha = sha256_file(&loaded.law_path).map_err(io(&loaded.law_path))?;
+    let law_status = LawFile::load(&loaded.law_path)?.status;
+    let st = setup(loaded)?;
+    let scene = st.loaded.scene.clone();
+    let m0 = st.m0;
+    let h0 = st.h0;
+    let wall_start = std::time::Instant::now();
+
+    let (mut solver, mut rs) = match resumed {
+        Some(r) => {
+            let s = Solver::from_checkpoint(
+                r.solver.clone(),
+                st.law,
+                st.boundaries.clone(),
+                st.settings.clone(),
+            )?;
+            let mut r = r;
+            r.segment += 1;
+            (s, r)
+        }
+        None => {
+            let mut pours = st.pours.clone();
+            let mut particles = st.particles.clone();
+            let mut t_start = 0.0;
+            if particles.is_empty() {
+                // The solver needs a particle to start: begin at the first pour entry.
+                let (t1, k) = pours
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (_, p))| (p.window.0 + p.m0 / p.mass_rate, k))
+                    .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a });
+                for (x, v) in pours[k].1.emit(t1) {
+                    particles.push(Vector3::from(x), Vector3::from(v), rho_of_pour(&scene, &pours[k].0));
+                }
+                t_start = t1;
+            }
+            let mass_initial = particles.total_mass(m0);
+            let mut s = Solver::new(particles, st.law, st.boundaries.clone(), st.settings.clone())?;
+            if t_start > 0.0 {
+                let mut ck = s.checkpoint();
+                ck.time = t_start;
+                s = Solver::from_checkpoint(ck, st.law, st.boundaries.clone(), st.settings.clone())?;
+            }
+            let rs = RunState {
+                scene_path: scene_path.clone(),
+                overrides: overrides.clone(),
+                scene_sha256: scene_sha.clone(),
+                solver: s.checkpoint(),
+                pours,
+                stage: 0,
+                stage_started: false,
+                stage_t0: t_start,
+                armed: false,
+                t_open: None,
+                discharge: vec![],
+                next_sample: t_start,
+                next_output: t_start,
+                next_checkpoint: scene.output.checkpoint_interval.map(|c| t_start + c.si).unwrap_or(f64::INFINITY),
+                snapshots_done: vec![false; scene.output.snapshots.len()],
+                stage_ends: vec![],
+                wall_time_before: 0.0,
+                segment: 0,
+                mass_initial,
+                particle_steps: 0.0,
+            };
+            (s, rs)
+        }
+    };
+
+    let base = if rs.segment == 0 {
+        out.join(&scene.name)
+    } else {
+        out.join(format!("{}-resume{}", scene.name, rs.segment))
+    };
+    let provenance = json!({
+        "scene": scene_path.display().to_string(), "scene_sha256": scene_sha,
+        "overrides": overrides, "law": st.loaded.law_path.display().to_string(),
+        "law_sha256": law_sha, "code_version": crate::code_version(),
+    });
+    let mut series = SeriesWriter::create(&base, &provenance.to_string())?;
+    let slit = slit_of(&scene);
+    let z_floor = slit.as_ref().map(|s| s.1);
+    let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
+    let has_gates = scene.stages.iter().any(|s| !s.open.is_empty());
+    // Estimated end for the progress bar: stage caps in order.
+    let t_total = {
+        let mut t = rs.stage_t0;
+        for stg in &scene.stages[rs.stage..] {
+            let mut e = f64::INFINITY;
+            if let Some(d) = stg.duration {
+                e = e.min(t + d.si);
+            }
+            if let Some(te) = stg.t_end {
+                e = e.min(te.si);
+            }
+            if e.is_finite() {
+                t = e;
+            }
+        }
+        t
+    };
+    let bar = if opts.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:30} {msg} | left {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let steps0 = solver.steps();
+    let mut last_draw = std::time::Instant::now();
+    let mut figures: Vec<String> = vec![];
+    let mut stopped_early = false;
+    let vmax = |s: &Solver<YuuUmekage>| s.particles().v.iter().map(|v| v.norm_squared()).fold(0.0, f64::max).sqrt();
+
+    'stages: while rs.stage < scene.stages.len() {
+        let stg = scene.stages[rs.stage].clone();
+        if !rs.stage_started {
+            for g in &stg.open {
+                solver.set_wall_enabled(g, false);
+                rs.t_open.get_or_insert(solver.time());
+            }
+            rs.stage_t0 = solver.time();
+            rs.stage_started = true;
+            rs.armed = false;
+        }
+        let mut t_stop = f64::INFINITY;
+        if let Some(d) = stg.duration {
+            t_stop = t_stop.min(rs.stage_t0 + d.si);
+        }
+        if let Some(te) = stg.t_end {
+            t_stop = t_stop.min(te.si);
+        }
+        let settle = stg.settle_speed.map(|v| v.si);
+        loop {
+            let t = solver.time();
+            // Bookkeeping at the current state (also at the stage's first state).
+            if t >= rs.next_sample - 1e-12 {
+                rs.discharge.push((t, discharged_mass(&solver, z_floor, m0)));
+                while rs.next_sample <= t + 1e-12 {
+                    rs.next_sample += sample_dt;
+                }
+            }
+            if t >= rs.next_output - 1e-12 {
+                frame_fields(&solver, &scene.output.fields, m0).write(&mut series)?;
+                while rs.next_output <= t + 1e-12 {
+                    rs.next_output += scene.output.interval.si;
+                }
+            }
+            let t_ref = if has_gates { rs.t_open } else { Some(0.0) };
+            if let Some(t_ref) = t_ref {
+                for (k, ts) in scene.output.snapshots.iter().enumerate() {
+                    if !rs.snapshots_done[k] && t - t_ref >= ts.si - 1e-9 {
+                        rs.snapshots_done[k] = true;
+                        if !opts.no_figures {
+                            let f = out.join(format!("snapshot-{:.3}s.png", ts.si));
+                            draw_snapshot(&f, &solver, &scene, h0, t - t_ref, has_gates)?;
+                            figures.push(f.display().to_string());
+                        }
+                    }
+                }
+            }
+            if t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts) {
+                rs.solver = solver.checkpoint();
+                rs.wall_time_before += wall_start.elapsed().as_secs_f64();
+                write_json(&ck_path, &rs)?;
+                rs.wall_time_before -= wall_start.elapsed().as_secs_f64();
+                if let Some(c) = scene.output.checkpoint_interval {
+                    while rs.next_checkpoint <= t + 1e-12 {
+                        rs.next_checkpoint += c.si;
+                    }
+                }
+                if opts.stop_at.is_some_and(|ts| t >= ts) {
+                    stopped_early = true;
+                    break 'stages;
+                }
+            }
+            // End conditions.
+            if t >= t_stop * (1.0 - 1e-12) {
+                break;
+            }
+            if let Some(vs) = settle {
+                let v = vmax(&solver);
+                if v > vs {
+                    rs.armed = true;
+                } else if rs.armed {
+                    break;
+                }
+            }
+            if solver.particles().is_empty() {
+                break;
+            }
+            // One step, landing exactly on the stage end.
+            if t_stop.is_finite() && t + solver.dt_limit() >= t_stop {
+                solver.run_until(t_stop)?;
+            } else {
+                solver.step()?;
+            }
+            rs.particle_steps += solver.particles().len() as f64;
+            let t = solver.time();
+            for (name, p) in rs.pours.iter_mut() {
+                let new = p.emit(t);
+                if !new.is_empty() {
+                    let rho = rho_of_pour(&scene, name);
+                    let pm = solver.particles_mut();
+                    for (x, v) in new {
+                        pm.push(Vector3::from(x), Vector3::from(v), rho);
+                    }
+                }
+            }
+            if last_draw.elapsed().as_secs_f64() > 0.25 {
+                last_draw = std::time::Instant::now();
+                let el = wall_start.elapsed().as_secs_f64().max(1e-9);
+                let sps = (solver.steps() - steps0) as f64 / el;
+                bar.set_position((1000.0 * t / t_total.max(1e-12)).clamp(0.0, 1000.0) as u64);
+                bar.set_message(format!(
+                    "{} t = {:.4} s, dt = {:.2e} s, {:.0} steps/s, {} IPs",
+                    stg.name,
+                    t,
+                    solver.dt_limit(),
+                    sps,
+                    solver.particles().len()
+                ));
+            }
+        }
+        rs.stage_ends.push((stg.name.clone(), solver.time(), solver.steps()));
+        rs.stage += 1;
+        rs.stage_started = false;
+    }
+    bar.finish_and_clear();
+    let wall = rs.wall_time_before + wall_start.elapsed().as_secs_f64();
+    // A final checkpoint: `--resume` of a finished run is a no-op, and tests compare states.
+    rs.solver = solver.checkpoint();
+    let mut saved = rs.clone();
+    saved.wall_time_before = wall;
+    write_json(&ck_path, &saved)?;
+    if stopped_early {
+        return Ok(json!({"stopped_at": solver.time(), "checkpoint": ck_path.display().to_string()}));
+    }
+
+    // Final bookkeeping: a last discharge sample and frame at the end state.
+    let t_end = solver.time();
+    if rs.discharge.last().map(|d| d.0) != Some(t_end) {
+        rs.discharge.push((t_end, discharged_mass(&solver, z_floor, m0)));
+    }
+    // Re-evaluate once so that wall contacts index the current particle order.
+    solver.refresh()?;
+    let diag = solver.diagnostics().clone();
+    let steps = solver.steps();
+    let n_now = solver.particles().len();
+    let mass_in = solver.mass_in();
+    let mass_out = solver.mass_out();
+    let poured: f64 = rs.pours.iter().map(|(_, p)| p.emitted as f64 * p.m0).sum();
+    let mass_initial = st.particles.len() as f64 * m0;
+    let mut summary = json!({
+        "scene": scene.name,
+        "wall_time_s": wall,
+        "steps": steps,
+        "particles": n_now,
+        "particles_initial": st.particles.len(),
+        "sim_time_s": t_end,
+        "particle_steps_per_s": rs.particle_steps / wall.max(1e-12),
+        "h0_m": h0,
+        "m0_kg": m0,
+        "mass_kg": {
+            "initial": mass_initial,
+            "poured": poured,
+            "in_domain": mass_in,
+            "out": mass_out,
+            "balance_error": mass_in + mass_out - mass_initial - poured,
+        },
+        "stages": rs.stage_ends.iter().map(|(n, t, k)| json!({"name": n, "end_time_s": t, "end_step": k})).collect::<Vec<_>>(),
+        "gate_opened_at_s": rs.t_open,
+        "law": {
+            "path": st.loaded.law_path.display().to_string(),
+            "sha256": law_sha,
+            "status": law_status,
+            "clamps": diag.eval.law,
+            "density_clamps": diag.density_clamps,
+        },
+        "provenance": {
+            "scene": scene_path.display().to_string(),
+            "scene_sha256": scene_sha,
+            "overrides": overrides,
+            "code_version": crate::code_version(),
+            "resumed_segments": rs.segment,
+        },
+        "solver": {
+            "rebuilds": diag.rebuilds,
+            "penetrations": diag.penetrations,
+            "dt_reductions": diag.dt_reductions,
+            "messages": diag.messages,
+            "max_speed_final_m_per_s": vmax(&solver),
+        },
+        "outputs": {
+            "series": series.h5_path().display().to_string(),
+            "xdmf": base.with_extension("xdmf").display().to_string(),
+            "checkpoint": ck_path.display().to_string(),
+        },
+    });
+    // Discharge history (CSV) and hopper measurements.
+    if let Some((_, zf, x_min, x_max, xc, w)) = &slit {
+        let csv_path = out.join("discharge.csv");
+        let mut csv = String::from("time_s,discharged_kg\n");
+        for (t, m) in &rs.discharge {
+            csv.push_str(&format!("{t},{m}\n"));
+        }
+        std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
+        let t0 = rs.t_open.unwrap_or(0.0);
+        let hist: Vec<(f64, f64)> = rs.discharge.iter().filter(|d| d.0 >= t0).map(|&(t, m)| (t - t0, m)).collect();
+        let m_at_open = hist.first().map(|d| d.1).unwrap_or(0.0);
+        let ts: Vec<f64> = hist.iter().map(|d| d.0).collect();
+        let ms: Vec<f64> = hist.iter().map(|d| d.1 - m_at_open).collect();
+        let rate = measure::steady_discharge_rate(&ts, &ms, 0.2, 0.8);
+        summary["discharge"] = json!({
+            "csv": csv_path.display().to_string(),
+            "time_origin": "gate opening",
+            "discharged_kg": ms.last().copied().unwrap_or(0.0),
+        });
+        match &rate {
+            Ok(r) => {
+                summary["discharge_rate_kg_per_s"] = json!(r.rate_kg_per_s);
+                summary["discharge"]["rate"] = json!(r);
+            }
+            Err(e) => summary["discharge"]["rate_error"] = json!(e.to_string()),
+        }
+        // Repose angles of the heaps in the final state.
+        let p = solver.particles();
+        let bin_w = 2.0 * h0;
+        let hop: Vec<(f64, f64)> = p.x.iter().filter(|x| x.z >= *zf).map(|x| (x.x, x.z)).collect();
+        let bin: Vec<(f64, f64)> = p.x.iter().filter(|x| x.z < *zf).map(|x| (x.x, x.z)).collect();
+        let dom_x = (scene.domain.min[0].si, scene.domain.max[0].si);
+        let s_hop = measure::free_surface(&hop, *x_min, *x_max, bin_w);
+        let s_bin = measure::free_surface(&bin, dom_x.0, dom_x.1, bin_w);
+        let left_edge = xc - w / 2.0;
+        let right_edge = xc + w / 2.0;
+        let fits: Vec<(&str, Result<measure::ReposeAngle, MeasureError>, &Vec<measure::SurfacePoint>)> = vec![
+            ("hopper_left", measure::repose_angle(&s_hop, *x_min, left_edge, 0.15, 0.85), &s_hop),
+            ("hopper_right", measure::repose_angle(&s_hop, right_edge, *x_max, 0.15, 0.85), &s_hop),
+            ("bin_left", measure::repose_angle(&s_bin, dom_x.0, *xc, 0.15, 0.85), &s_bin),
+            ("bin_right", measure::repose_angle(&s_bin, *xc, dom_x.1, 0.15, 0.85), &s_bin),
+        ];
+        let mut angles = serde_json::Map::new();
+        for (name, f, _) in &fits {
+            angles.insert(
+                name.to_string(),
+                match f {
+                    Ok(a) => json!(a),
+                    Err(e) => json!({"error": e.to_string()}),
+                },
+            );
+        }
+        if let (Ok(a), Ok(b)) = (&fits[2].1, &fits[3].1) {
+            // The bin heap has two flanks: its angle is their mean, errors combined.
+            let se = 0.5 * (a.stderr_deg.powi(2) + b.stderr_deg.powi(2)).sqrt();
+            angles.insert("bin".into(), json!({"angle_deg": 0.5 * (a.angle_deg + b.angle_deg), "stderr_deg": se}));
+        }
+        summary["repose_angles_deg"] = Value::Object(angles);
+        summary["repose_experiment_deg"] = json!([28.0, 30.0]);
+        if !opts.no_figures {
+            let f = out.join("discharge.png");
+            plot::line_plot(&f, "discharged mass", "time since gate opening [s]", "mass [kg]", &[Series { label: "discharged", points: &hist.iter().map(|&(t, m)| (t, m - m_at_open)).collect::<Vec<_>>(), markers: false }])?;
+            figures.push(f.display().to_string());
+            let f = out.join("free-surface.png");
+            let sh: Vec<(f64, f64)> = s_hop.iter().map(|p| (p.x * 1e3, p.z * 1e3)).collect();
+            let sb: Vec<(f64, f64)> = s_bin.iter().map(|p| (p.x * 1e3, p.z * 1e3)).collect();
+            let mut lines: Vec<(String, Vec<(f64, f64)>)> = vec![];
+            for (name, fit, surf) in &fits {
+                if let Ok(a) = fit {
+                    // The fitted line through the mean of the fitted points.
+                    let pts: Vec<&measure::SurfacePoint> = surf.iter().filter(|p| p.x >= a.x_range.0 && p.x <= a.x_range.1).collect();
+                    let mx = pts.iter().map(|p| p.x).sum::<f64>() / pts.len().max(1) as f64;
+                    let mz = pts.iter().map(|p| p.z).sum::<f64>() / pts.len().max(1) as f64;
+                    let line = [a.x_range.0, a.x_range.1].iter().map(|&x| (x * 1e3, (mz + a.slope * (x - mx)) * 1e3)).collect();
+                    lines.push((format!("{name} {:.1}±{:.1}°", a.angle_deg, a.stderr_deg), line));
+                }
+            }
+            let mut series_v = vec![
+                Series { label: "hopper surface", points: &sh, markers: true },
+                Series { label: "bin surface", points: &sb, markers: true },
+            ];
+            for (l, pts) in &lines {
+                series_v.push(Series { label: l, points: pts, markers: false });
+            }
+            plot::line_plot(&f, "free surface and repose lines", "x [mm]", "z [mm]", &series_v)?;
+            figures.push(f.display().to_string());
+        }
+    }
+    // Pile measurements on the first plate.
+    let plate = scene.geometry.iter().find_map(|(n, p)| match p {
+        Part::Plate { center, diameter, .. } => Some((n.clone(), si3(center), diameter.si / 2.0)),
+        _ => None,
+    });
+    if let Some((pname, c, rp)) = plate {
+        let g = Vector3::from(scene.domain.gravity).norm();
+        let p = solver.particles();
+        let on: Vec<usize> = (0..p.len())
+            .filter(|&i| {
+                let x = p.x[i];
+                x.z >= c.z && ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt() <= rp
+            })
+            .collect();
+        let weight = on.len() as f64 * m0 * g;
+        // H: top IP centre above the plate plus half a spacing (the IP's own extent);
+        // R: outermost IP centre of the bottom layer plus half a spacing, capped at the plate.
+        let top = on.iter().map(|&i| p.x[i].z).fold(c.z, f64::max);
+        let height = top - c.z + 0.5 * h0;
+        let base_r = on
+            .iter()
+            .filter(|&&i| p.x[i].z < c.z + 1.5 * h0)
+            .map(|&i| ((p.x[i].x - c.x).powi(2) + (p.x[i].y - c.y).powi(2)).sqrt())
+            .fold(0.0, f64::max);
+        let base_r = (base_r + 0.5 * h0).min(rp);
+        let rho_ba = if on.is_empty() { 0.0 } else { on.iter().map(|&i| p.rho[i]).sum::<f64>() / on.len() as f64 };
+        let k = solver.boundaries().wall_index(&pname).unwrap_or(usize::MAX);
+        let forces: Vec<(f64, f64)> = solver
+            .wall_contacts()
+            .iter()
+            .filter(|wc| wc.wall as usize == k && (wc.particle as usize) < p.len())
+            .map(|wc| {
+                let x = p.x[wc.particle as usize];
+                (((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(), wc.normal_force)
+            })
+            .collect();
+        let prof = measure::plate_stress_profile(&forces, rp / 10.0, rp, weight, height, base_r, rho_ba, g);
+        let mut pile = json!({
+            "plate": pname,
+            "particles_on_plate": on.len(),
+            "mass_on_plate_kg": on.len() as f64 * m0,
+            "height_m": height,
+            "base_radius_m": base_r,
+            "mean_bulk_density_kg_per_m3": rho_ba,
+            "cone_volume_density_kg_per_m3": on.len() as f64 * m0 / (std::f64::consts::PI * base_r * base_r * height / 3.0),
+        });
+        match &prof {
+            Ok(pr) => {
+                pile["profile"] = json!(pr);
+                pile["mass_balance"] = json!({"plate_force_n": pr.plate_force_n, "weight_n": pr.weight_n, "rel_error": pr.balance_rel_error});
+                if !opts.no_figures {
+                    let f = out.join("plate-stress.png");
+                    let pts: Vec<(f64, f64)> = pr.bins.iter().map(|b| (b.r_over_r, b.sigma_norm)).collect();
+                    plot::line_plot(&f, "normal stress on the plate", "r / R", "sigma / (rho_ba g H)", &[Series { label: "SPH", points: &pts, markers: true }])?;
+                    figures.push(f.display().to_string());
+                }
+            }
+            Err(e) => pile["profile_error"] = json!(e.to_string()),
+        }
+        summary["pile"] = pile;
+    }
+    summary["figures"] = json!(figures);
+    write_json(&out.join("summary.json"), &summary)?;
+    Ok(summary)
+}
+
+fn rho_of_pour(scene: &Scene, name: &str) -> f64 {
+    match scene.sources.get(name) {
+        Some(Source::Pour { packing, .. }) => packing * scene.grains.density.si,
+        _ => scene.grains.density.si * 0.6,
+    }
+}
+
+fn draw_snapshot(
+    path: &Path,
+    s: &Solver<YuuUmekage>,
+    scene: &Scene,
+    h0: f64,
+    t_rel: f64,
+    since_gate: bool,
+) -> Result<(), RunError> {
+    let p = s.particles();
+    let h = s.smoothing_lengths();
+    let three_d = scene.domain.dimension == Dimensionality::ThreeD;
+    let yc = 0.5 * (scene.domain.min[1].si + scene.domain.max[1].si);
+    // In 3D a slice through the centre (|y - yc| < 1.5 h0) shows the section, as in Fig. 5.
+    let keep: Vec<usize> = (0..p.len()).filter(|&i| !three_d || (p.x[i].y - yc).abs() < 1.5 * h0).collect();
+    let xz: Vec<(f64, f64)> = keep.iter().map(|&i| (p.x[i].x, p.x[i].z)).collect();
+    let hh: Vec<f64> = keep.iter().map(|&i| h[i]).collect();
+    let title = if since_gate {
+        format!("{}: t = {:.2} s after opening", scene.name, t_rel)
+    } else {
+        format!("{}: t = {:.2} s", scene.name, t_rel)
+    };
+    plot::snapshot_cloud(
+        path,
+        &title,
+        &xz,
+        &hh,
+        (scene.domain.min[0].si, scene.domain.max[0].si),
+        (scene.domain.min[2].si, scene.domain.max[2].si),
+        &wall_segments(s.boundaries()),
+        50,
+        scene.seed,
+    )?;
+    Ok(())
+}
+
+/// A short human report of a summary (what `grainsph run` prints).
+pub fn report(s: &Value) -> String {
+    if let Some(t) = s.get("stopped_at") {
+        return format!("stopped at t = {t} s; checkpoint {}", s["checkpoint"]);
+    }
+    let mut r = format!(
+        "{}: {} steps, {:.4} s simulated in {:.1} s wall ({:.3e} particle-steps/s), {} IPs; mass in {:.6e} kg + out {:.6e} kg",
+        s["scene"].as_str().unwrap_or("?"),
+        s["steps"],
+        s["sim_time_s"].as_f64().unwrap_or(0.0),
+        s["wall_time_s"].as_f64().unwrap_or(0.0),
+        s["particle_steps_per_s"].as_f64().unwrap_or(0.0),
+        s["particles"],
+        s["mass_kg"]["in_domain"].as_f64().unwrap_or(0.0),
+        s["mass_kg"]["out"].as_f64().unwrap_or(0.0),
+    );
+    if let Some(q) = s.get("discharge_rate_kg_per_s") {
+        r += &format!("\ndischarge rate {q} kg/s");
+    }
+    if let Some(a) = s.get("repose_angles_deg").and_then(|a| a.as_object()) {
+        for (k, v) in a {
+            if let Some(d) = v.get("angle_deg") {
+                r += &format!("\nrepose {k}: {:.1} +- {:.1} deg", d.as_f64().unwrap_or(0.0), v["stderr_deg"].as_f64().unwrap_or(0.0));
+            }
+        }
+    }
+    if let Some(p) = s.get("pile") {
+        r += &format!(
+            "\npile: H = {:.4} m, R = {:.4} m, rho_ba = {:.0} kg/m3, plate force / weight - 1 = {}",
+            p["height_m"].as_f64().unwrap_or(0.0),
+            p["base_radius_m"].as_f64().unwrap_or(0.0),
+            p["mean_bulk_density_kg_per_m3"].as_f64().unwrap_or(0.0),
+            p["mass_balance"]["rel_error"]
+        );
+    }
+    if let Some(f) = s.get("figures").and_then(|f| f.as_array()) {
+        for x in f {
+            r += &format!("\nfigure {}", x.as_str().unwrap_or(""));
+        }
+    }
+    r += &format!("\nsummary in {}", s["outputs"]["series"].as_str().map(|p| Path::new(p).with_file_name("summary.json").display().to_string()).unwrap_or_default());
+    r
+}
