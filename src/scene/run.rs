@@ -824,15 +824,29 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             }
             rs.particle_steps += solver.particles().len() as f64;
             let t = solver.time();
+            let mut added = false;
+            let mut ck: Option<Checkpoint> = None;
             for (name, p) in rs.pours.iter_mut() {
                 let new = p.emit(t);
                 if !new.is_empty() {
                     let rho = rho_of_pour(&scene, name);
-                    let pm = solver.particles_mut();
+                    let c = ck.get_or_insert_with(|| solver.checkpoint());
                     for (x, v) in new {
-                        pm.push(Vector3::from(x), Vector3::from(v), rho);
+                        c.state.push(Vector3::from(x), Vector3::from(v), rho);
                     }
+                    added = true;
                 }
+            }
+            if added {
+                // The solver's per-particle work arrays do not follow `particles_mut` pushes
+                // (a permutation at the next rebuild indexes past them), so new IPs go in
+                // through a checkpoint: state extended, rates and lists re-derived.
+                let mut c = ck.expect("set when added");
+                let n = c.state.len();
+                c.rates = None;
+                c.build = None;
+                c.d_prev.resize(n, Matrix3::zeros());
+                solver = Solver::from_checkpoint(c, st.law, st.boundaries.clone(), st.settings.clone())?;
             }
             if last_draw.elapsed().as_secs_f64() > 0.25 {
                 last_draw = std::time::Instant::now();
