@@ -181,12 +181,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     let mut particles = Particles::new();
     let mut m0 = None;
     for (_, lo, hi, packing) in &fills {
-        let lat = lattice_fill(
-            [lo.x, lo.y, lo.z],
-            [hi.x, hi.y, hi.z],
-            h0,
-            two_d,
-        );
+        let lat = lattice_fill([lo.x, lo.y, lo.z], [hi.x, hi.y, hi.z], h0, two_d);
         let cell = lat.cell_volume();
         // m0 = packing rho_p dV of the first fill; later fills keep m0 and get the density
         // that makes their lattice carry their packing: rho = m0 / dV.
@@ -281,7 +276,15 @@ fn hash_name(n: &str) -> u64 {
     })
 }
 
-fn rect(name: &str, c: Vector3<f64>, n: Vector3<f64>, u: Vector3<f64>, hu: f64, hv: f64, mu: f64) -> Wall {
+fn rect(
+    name: &str,
+    c: Vector3<f64>,
+    n: Vector3<f64>,
+    u: Vector3<f64>,
+    hu: f64,
+    hv: f64,
+    mu: f64,
+) -> Wall {
     Wall::plane(name, c, n)
         .with_extent(WallExtent::Rect {
             u,
@@ -334,15 +337,55 @@ fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
                 let m = 0.5 * (a + c);
                 let half = 0.5 * (c - a);
                 let (yc, yh) = if two_d { (0.0, 1.0) } else { (m.y, half.y) };
-                b.add_wall(rect(&format!("{name}.x-"), Vector3::new(a.x, yc, m.z), ex, ez, half.z, yh, *friction));
-                b.add_wall(rect(&format!("{name}.x+"), Vector3::new(c.x, yc, m.z), -ex, ez, half.z, yh, *friction));
+                b.add_wall(rect(
+                    &format!("{name}.x-"),
+                    Vector3::new(a.x, yc, m.z),
+                    ex,
+                    ez,
+                    half.z,
+                    yh,
+                    *friction,
+                ));
+                b.add_wall(rect(
+                    &format!("{name}.x+"),
+                    Vector3::new(c.x, yc, m.z),
+                    -ex,
+                    ez,
+                    half.z,
+                    yh,
+                    *friction,
+                ));
                 if s.domain.dimension == Dimensionality::ThreeD {
-                    b.add_wall(rect(&format!("{name}.y-"), Vector3::new(m.x, a.y, m.z), ey, ez, half.z, half.x, *friction));
-                    b.add_wall(rect(&format!("{name}.y+"), Vector3::new(m.x, c.y, m.z), -ey, ez, half.z, half.x, *friction));
+                    b.add_wall(rect(
+                        &format!("{name}.y-"),
+                        Vector3::new(m.x, a.y, m.z),
+                        ey,
+                        ez,
+                        half.z,
+                        half.x,
+                        *friction,
+                    ));
+                    b.add_wall(rect(
+                        &format!("{name}.y+"),
+                        Vector3::new(m.x, c.y, m.z),
+                        -ey,
+                        ez,
+                        half.z,
+                        half.x,
+                        *friction,
+                    ));
                 }
                 // A box standing on a slit or orifice floor has that floor as its bottom.
                 if !floor_heights.iter().any(|z| (z - a.z).abs() < 1e-9) {
-                    b.add_wall(rect(&format!("{name}.floor"), Vector3::new(m.x, yc, a.z), ez, ex, half.x, yh, *friction));
+                    b.add_wall(rect(
+                        &format!("{name}.floor"),
+                        Vector3::new(m.x, yc, a.z),
+                        ez,
+                        ex,
+                        half.x,
+                        yh,
+                        *friction,
+                    ));
                 }
             }
             Part::SlitFloor {
@@ -358,13 +401,37 @@ fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
                 let (l0, l1) = (x_min.si, c - w2);
                 let (r0, r1) = (c + w2, x_max.si);
                 if l1 > l0 {
-                    b.add_wall(rect(&format!("{name}.left"), Vector3::new(0.5 * (l0 + l1), ymid, z), ez, ex, 0.5 * (l1 - l0), yhalf, *friction));
+                    b.add_wall(rect(
+                        &format!("{name}.left"),
+                        Vector3::new(0.5 * (l0 + l1), ymid, z),
+                        ez,
+                        ex,
+                        0.5 * (l1 - l0),
+                        yhalf,
+                        *friction,
+                    ));
                 }
                 if r1 > r0 {
-                    b.add_wall(rect(&format!("{name}.right"), Vector3::new(0.5 * (r0 + r1), ymid, z), ez, ex, 0.5 * (r1 - r0), yhalf, *friction));
+                    b.add_wall(rect(
+                        &format!("{name}.right"),
+                        Vector3::new(0.5 * (r0 + r1), ymid, z),
+                        ez,
+                        ex,
+                        0.5 * (r1 - r0),
+                        yhalf,
+                        *friction,
+                    ));
                 }
                 if *gate {
-                    b.add_wall(rect(name, Vector3::new(c, ymid, z), ez, ex, w2, yhalf, *friction));
+                    b.add_wall(rect(
+                        name,
+                        Vector3::new(c, ymid, z),
+                        ez,
+                        ex,
+                        w2,
+                        yhalf,
+                        *friction,
+                    ));
                 }
             }
             Part::OrificeFloor {
@@ -386,11 +453,27 @@ fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
                 ];
                 for (tag, (xa, xb), (ya, yb)) in pieces {
                     if xb > xa && yb > ya {
-                        b.add_wall(rect(&format!("{name}.{tag}"), Vector3::new(0.5 * (xa + xb), 0.5 * (ya + yb), z), ez, ex, 0.5 * (xb - xa), 0.5 * (yb - ya), *friction));
+                        b.add_wall(rect(
+                            &format!("{name}.{tag}"),
+                            Vector3::new(0.5 * (xa + xb), 0.5 * (ya + yb), z),
+                            ez,
+                            ex,
+                            0.5 * (xb - xa),
+                            0.5 * (yb - ya),
+                            *friction,
+                        ));
                     }
                 }
                 if *gate {
-                    b.add_wall(rect(name, Vector3::new(cx, cy, z), ez, ex, a2, a2, *friction));
+                    b.add_wall(rect(
+                        name,
+                        Vector3::new(cx, cy, z),
+                        ez,
+                        ex,
+                        a2,
+                        a2,
+                        *friction,
+                    ));
                 }
             }
             Part::Plate {
@@ -400,7 +483,15 @@ fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
             } => {
                 let c = si3(center);
                 if two_d {
-                    b.add_wall(rect(name, Vector3::new(c.x, 0.0, c.z), ez, ex, diameter.si / 2.0, 1.0, *friction));
+                    b.add_wall(rect(
+                        name,
+                        Vector3::new(c.x, 0.0, c.z),
+                        ez,
+                        ex,
+                        diameter.si / 2.0,
+                        1.0,
+                        *friction,
+                    ));
                 } else {
                     b.add_wall(
                         Wall::plane(name, c, ez)
@@ -415,10 +506,12 @@ fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
     }
     let _ = h0;
     let big = 1e3;
-    let (olo, ohi) = if two_d {
-        (Vector3::new(lo.x, -big, lo.z), Vector3::new(hi.x, big, hi.z))
-    } else if slab && s.domain.depth_boundary == DepthBoundary::Periodic {
-        (Vector3::new(lo.x, -big, lo.z), Vector3::new(hi.x, big, hi.z))
+    // y is unbounded for the outflow in 2D (y = 0) and with a periodic depth (wrapped).
+    let (olo, ohi) = if two_d || (slab && s.domain.depth_boundary == DepthBoundary::Periodic) {
+        (
+            Vector3::new(lo.x, -big, lo.z),
+            Vector3::new(hi.x, big, hi.z),
+        )
     } else {
         (lo, hi)
     };
@@ -460,23 +553,50 @@ fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -
     let p = s.particles();
     let n = p.len();
     let want = |f: &str| fields.iter().any(|x| x == f);
-    let t6 = |m: &Matrix3<f64>| [m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(1, 2)], m[(2, 0)]];
+    let t6 = |m: &Matrix3<f64>| {
+        [
+            m[(0, 0)],
+            m[(1, 1)],
+            m[(2, 2)],
+            m[(0, 1)],
+            m[(1, 2)],
+            m[(2, 0)],
+        ]
+    };
     let stress = s.stress();
     FrameData {
         time: s.time(),
         x: p.x.iter().map(|v| [v.x, v.y, v.z]).collect(),
-        v: if want("velocities") { p.v.iter().map(|v| [v.x, v.y, v.z]).collect() } else { vec![] },
-        rho: if want("density") { p.rho.clone() } else { vec![] },
-        h: if want("h") { s.smoothing_lengths() } else { vec![] },
+        v: if want("velocities") {
+            p.v.iter().map(|v| [v.x, v.y, v.z]).collect()
+        } else {
+            vec![]
+        },
+        rho: if want("density") {
+            p.rho.clone()
+        } else {
+            vec![]
+        },
+        h: if want("h") {
+            s.smoothing_lengths()
+        } else {
+            vec![]
+        },
         mass: if want("mass") { vec![m0; n] } else { vec![] },
         // The stress array is from the last evaluation; after an outflow removal it may be
         // shorter than the state until the next one: pad with NaN rather than misalign.
         sigma: if want("stress") {
-            (0..n).map(|i| stress.get(i).map(t6).unwrap_or([f64::NAN; 6])).collect()
+            (0..n)
+                .map(|i| stress.get(i).map(t6).unwrap_or([f64::NAN; 6]))
+                .collect()
         } else {
             vec![]
         },
-        e: if want("strain") { p.e.iter().map(t6).collect() } else { vec![] },
+        e: if want("strain") {
+            p.e.iter().map(t6).collect()
+        } else {
+            vec![]
+        },
         fields: fields.to_vec(),
     }
 }
@@ -585,10 +705,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let ck_path = out.join("checkpoint.json");
     let resumed: Option<RunState> = if opts.resume {
         let text = std::fs::read_to_string(&ck_path).map_err(io(&ck_path))?;
-        Some(serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
-            path: ck_path.clone(),
-            msg: format!("not a grainsph run checkpoint: {e}"),
-        })?)
+        Some(
+            serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
+                path: ck_path.clone(),
+                msg: format!("not a grainsph run checkpoint: {e}"),
+            })?,
+        )
     } else {
         None
     };
@@ -604,7 +726,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 // --law is an override of grains.law, made absolute (the scene's folder
                 // anchors relative paths).
                 let abs = std::path::absolute(l).map_err(io(l))?;
-                ov.push(format!("grains.law={}", toml::Value::String(abs.display().to_string())));
+                ov.push(format!(
+                    "grains.law={}",
+                    toml::Value::String(abs.display().to_string())
+                ));
             }
             (p, ov)
         }
@@ -651,19 +776,34 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 let (t1, k) = pours
                     .iter()
                     .enumerate()
-                    .map(|(k, (_, p))| (p.window.0 + p.m0 / p.mass_rate, k))
+                    // (A hair past the entry time, so that floor() in `due` counts the first IP.)
+                    .map(|(k, (_, p))| ((p.window.0 + p.m0 / p.mass_rate) * (1.0 + 1e-12), k))
                     .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a });
                 for (x, v) in pours[k].1.emit(t1) {
-                    particles.push(Vector3::from(x), Vector3::from(v), rho_of_pour(&scene, &pours[k].0));
+                    particles.push(
+                        Vector3::from(x),
+                        Vector3::from(v),
+                        rho_of_pour(&scene, &pours[k].0),
+                    );
                 }
                 t_start = t1;
             }
             let mass_initial = particles.total_mass(m0);
-            let mut s = Solver::new(particles, st.law, st.boundaries.clone(), st.settings.clone())?;
+            let mut s = Solver::new(
+                particles,
+                st.law,
+                st.boundaries.clone(),
+                st.settings.clone(),
+            )?;
             if t_start > 0.0 {
                 let mut ck = s.checkpoint();
                 ck.time = t_start;
-                s = Solver::from_checkpoint(ck, st.law, st.boundaries.clone(), st.settings.clone())?;
+                s = Solver::from_checkpoint(
+                    ck,
+                    st.law,
+                    st.boundaries.clone(),
+                    st.settings.clone(),
+                )?;
             }
             let rs = RunState {
                 scene_path: scene_path.clone(),
@@ -679,7 +819,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 discharge: vec![],
                 next_sample: t_start,
                 next_output: t_start,
-                next_checkpoint: scene.output.checkpoint_interval.map(|c| t_start + c.si).unwrap_or(f64::INFINITY),
+                next_checkpoint: scene
+                    .output
+                    .checkpoint_interval
+                    .map(|c| t_start + c.si)
+                    .unwrap_or(f64::MAX),
                 snapshots_done: vec![false; scene.output.snapshots.len()],
                 stage_ends: vec![],
                 wall_time_before: 0.0,
@@ -737,13 +881,25 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let mut last_draw = std::time::Instant::now();
     let mut figures: Vec<String> = vec![];
     let mut stopped_early = false;
-    let vmax = |s: &Solver<YuuUmekage>| s.particles().v.iter().map(|v| v.norm_squared()).fold(0.0, f64::max).sqrt();
+    let vmax = |s: &Solver<YuuUmekage>| {
+        s.particles()
+            .v
+            .iter()
+            .map(|v| v.norm_squared())
+            .fold(0.0, f64::max)
+            .sqrt()
+    };
 
     'stages: while rs.stage < scene.stages.len() {
         let stg = scene.stages[rs.stage].clone();
         if !rs.stage_started {
             for g in &stg.open {
-                solver.set_wall_enabled(g, false);
+                if !solver.set_wall_enabled(g, false) {
+                    return Err(RunError::Unsupported {
+                        key: format!("stages.{}.open", stg.name),
+                        msg: format!("no wall named '{g}' was built"),
+                    });
+                }
                 rs.t_open.get_or_insert(solver.time());
             }
             rs.stage_t0 = solver.time();
@@ -762,7 +918,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             let t = solver.time();
             // Bookkeeping at the current state (also at the stage's first state).
             if t >= rs.next_sample - 1e-12 {
-                rs.discharge.push((t, discharged_mass(&solver, z_floor, m0)));
+                rs.discharge
+                    .push((t, discharged_mass(&solver, z_floor, m0)));
                 while rs.next_sample <= t + 1e-12 {
                     rs.next_sample += sample_dt;
                 }
@@ -846,7 +1003,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 c.rates = None;
                 c.build = None;
                 c.d_prev.resize(n, Matrix3::zeros());
-                solver = Solver::from_checkpoint(c, st.law, st.boundaries.clone(), st.settings.clone())?;
+                solver =
+                    Solver::from_checkpoint(c, st.law, st.boundaries.clone(), st.settings.clone())?;
             }
             if last_draw.elapsed().as_secs_f64() > 0.25 {
                 last_draw = std::time::Instant::now();
@@ -863,7 +1021,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 ));
             }
         }
-        rs.stage_ends.push((stg.name.clone(), solver.time(), solver.steps()));
+        rs.stage_ends
+            .push((stg.name.clone(), solver.time(), solver.steps()));
         rs.stage += 1;
         rs.stage_started = false;
     }
@@ -875,13 +1034,16 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     saved.wall_time_before = wall;
     write_json(&ck_path, &saved)?;
     if stopped_early {
-        return Ok(json!({"stopped_at": solver.time(), "checkpoint": ck_path.display().to_string()}));
+        return Ok(
+            json!({"stopped_at": solver.time(), "checkpoint": ck_path.display().to_string()}),
+        );
     }
 
     // Final bookkeeping: a last discharge sample and frame at the end state.
     let t_end = solver.time();
     if rs.discharge.last().map(|d| d.0) != Some(t_end) {
-        rs.discharge.push((t_end, discharged_mass(&solver, z_floor, m0)));
+        rs.discharge
+            .push((t_end, discharged_mass(&solver, z_floor, m0)));
     }
     // Re-evaluate once so that wall contacts index the current particle order.
     solver.refresh()?;
@@ -947,7 +1109,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
         std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
         let t0 = rs.t_open.unwrap_or(0.0);
-        let hist: Vec<(f64, f64)> = rs.discharge.iter().filter(|d| d.0 >= t0).map(|&(t, m)| (t - t0, m)).collect();
+        let hist: Vec<(f64, f64)> = rs
+            .discharge
+            .iter()
+            .filter(|d| d.0 >= t0)
+            .map(|&(t, m)| (t - t0, m))
+            .collect();
         let m_at_open = hist.first().map(|d| d.1).unwrap_or(0.0);
         let ts: Vec<f64> = hist.iter().map(|d| d.0).collect();
         let ms: Vec<f64> = hist.iter().map(|d| d.1 - m_at_open).collect();
@@ -967,18 +1134,46 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         // Repose angles of the heaps in the final state.
         let p = solver.particles();
         let bin_w = 2.0 * h0;
-        let hop: Vec<(f64, f64)> = p.x.iter().filter(|x| x.z >= *zf).map(|x| (x.x, x.z)).collect();
-        let bin: Vec<(f64, f64)> = p.x.iter().filter(|x| x.z < *zf).map(|x| (x.x, x.z)).collect();
+        let hop: Vec<(f64, f64)> =
+            p.x.iter()
+                .filter(|x| x.z >= *zf)
+                .map(|x| (x.x, x.z))
+                .collect();
+        let bin: Vec<(f64, f64)> =
+            p.x.iter()
+                .filter(|x| x.z < *zf)
+                .map(|x| (x.x, x.z))
+                .collect();
         let dom_x = (scene.domain.min[0].si, scene.domain.max[0].si);
         let s_hop = measure::free_surface(&hop, *x_min, *x_max, bin_w);
         let s_bin = measure::free_surface(&bin, dom_x.0, dom_x.1, bin_w);
         let left_edge = xc - w / 2.0;
         let right_edge = xc + w / 2.0;
-        let fits: Vec<(&str, Result<measure::ReposeAngle, MeasureError>, &Vec<measure::SurfacePoint>)> = vec![
-            ("hopper_left", measure::repose_angle(&s_hop, *x_min, left_edge, 0.15, 0.85), &s_hop),
-            ("hopper_right", measure::repose_angle(&s_hop, right_edge, *x_max, 0.15, 0.85), &s_hop),
-            ("bin_left", measure::repose_angle(&s_bin, dom_x.0, *xc, 0.15, 0.85), &s_bin),
-            ("bin_right", measure::repose_angle(&s_bin, *xc, dom_x.1, 0.15, 0.85), &s_bin),
+        let fits: Vec<(
+            &str,
+            Result<measure::ReposeAngle, MeasureError>,
+            &Vec<measure::SurfacePoint>,
+        )> = vec![
+            (
+                "hopper_left",
+                measure::repose_angle(&s_hop, *x_min, left_edge, 0.15, 0.85),
+                &s_hop,
+            ),
+            (
+                "hopper_right",
+                measure::repose_angle(&s_hop, right_edge, *x_max, 0.15, 0.85),
+                &s_hop,
+            ),
+            (
+                "bin_left",
+                measure::repose_angle(&s_bin, dom_x.0, *xc, 0.15, 0.85),
+                &s_bin,
+            ),
+            (
+                "bin_right",
+                measure::repose_angle(&s_bin, *xc, dom_x.1, 0.15, 0.85),
+                &s_bin,
+            ),
         ];
         let mut angles = serde_json::Map::new();
         for (name, f, _) in &fits {
@@ -993,13 +1188,29 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         if let (Ok(a), Ok(b)) = (&fits[2].1, &fits[3].1) {
             // The bin heap has two flanks: its angle is their mean, errors combined.
             let se = 0.5 * (a.stderr_deg.powi(2) + b.stderr_deg.powi(2)).sqrt();
-            angles.insert("bin".into(), json!({"angle_deg": 0.5 * (a.angle_deg + b.angle_deg), "stderr_deg": se}));
+            angles.insert(
+                "bin".into(),
+                json!({"angle_deg": 0.5 * (a.angle_deg + b.angle_deg), "stderr_deg": se}),
+            );
         }
         summary["repose_angles_deg"] = Value::Object(angles);
         summary["repose_experiment_deg"] = json!([28.0, 30.0]);
         if !opts.no_figures {
             let f = out.join("discharge.png");
-            plot::line_plot(&f, "discharged mass", "time since gate opening [s]", "mass [kg]", &[Series { label: "discharged", points: &hist.iter().map(|&(t, m)| (t, m - m_at_open)).collect::<Vec<_>>(), markers: false }])?;
+            plot::line_plot(
+                &f,
+                "discharged mass",
+                "time since gate opening [s]",
+                "mass [kg]",
+                &[Series {
+                    label: "discharged",
+                    points: &hist
+                        .iter()
+                        .map(|&(t, m)| (t, m - m_at_open))
+                        .collect::<Vec<_>>(),
+                    markers: false,
+                }],
+            )?;
             figures.push(f.display().to_string());
             let f = out.join("free-surface.png");
             let sh: Vec<(f64, f64)> = s_hop.iter().map(|p| (p.x * 1e3, p.z * 1e3)).collect();
@@ -1008,27 +1219,56 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             for (name, fit, surf) in &fits {
                 if let Ok(a) = fit {
                     // The fitted line through the mean of the fitted points.
-                    let pts: Vec<&measure::SurfacePoint> = surf.iter().filter(|p| p.x >= a.x_range.0 && p.x <= a.x_range.1).collect();
+                    let pts: Vec<&measure::SurfacePoint> = surf
+                        .iter()
+                        .filter(|p| p.x >= a.x_range.0 && p.x <= a.x_range.1)
+                        .collect();
                     let mx = pts.iter().map(|p| p.x).sum::<f64>() / pts.len().max(1) as f64;
                     let mz = pts.iter().map(|p| p.z).sum::<f64>() / pts.len().max(1) as f64;
-                    let line = [a.x_range.0, a.x_range.1].iter().map(|&x| (x * 1e3, (mz + a.slope * (x - mx)) * 1e3)).collect();
-                    lines.push((format!("{name} {:.1}±{:.1}°", a.angle_deg, a.stderr_deg), line));
+                    let line = [a.x_range.0, a.x_range.1]
+                        .iter()
+                        .map(|&x| (x * 1e3, (mz + a.slope * (x - mx)) * 1e3))
+                        .collect();
+                    lines.push((
+                        format!("{name} {:.1}±{:.1}°", a.angle_deg, a.stderr_deg),
+                        line,
+                    ));
                 }
             }
             let mut series_v = vec![
-                Series { label: "hopper surface", points: &sh, markers: true },
-                Series { label: "bin surface", points: &sb, markers: true },
+                Series {
+                    label: "hopper surface",
+                    points: &sh,
+                    markers: true,
+                },
+                Series {
+                    label: "bin surface",
+                    points: &sb,
+                    markers: true,
+                },
             ];
             for (l, pts) in &lines {
-                series_v.push(Series { label: l, points: pts, markers: false });
+                series_v.push(Series {
+                    label: l,
+                    points: pts,
+                    markers: false,
+                });
             }
-            plot::line_plot(&f, "free surface and repose lines", "x [mm]", "z [mm]", &series_v)?;
+            plot::line_plot(
+                &f,
+                "free surface and repose lines",
+                "x [mm]",
+                "z [mm]",
+                &series_v,
+            )?;
             figures.push(f.display().to_string());
         }
     }
     // Pile measurements on the first plate.
     let plate = scene.geometry.iter().find_map(|(n, p)| match p {
-        Part::Plate { center, diameter, .. } => Some((n.clone(), si3(center), diameter.si / 2.0)),
+        Part::Plate {
+            center, diameter, ..
+        } => Some((n.clone(), si3(center), diameter.si / 2.0)),
         _ => None,
     });
     if let Some((pname, c, rp)) = plate {
@@ -1051,7 +1291,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             .map(|&i| ((p.x[i].x - c.x).powi(2) + (p.x[i].y - c.y).powi(2)).sqrt())
             .fold(0.0, f64::max);
         let base_r = (base_r + 0.5 * h0).min(rp);
-        let rho_ba = if on.is_empty() { 0.0 } else { on.iter().map(|&i| p.rho[i]).sum::<f64>() / on.len() as f64 };
+        let rho_ba = if on.is_empty() {
+            0.0
+        } else {
+            on.iter().map(|&i| p.rho[i]).sum::<f64>() / on.len() as f64
+        };
         let k = solver.boundaries().wall_index(&pname).unwrap_or(usize::MAX);
         let forces: Vec<(f64, f64)> = solver
             .wall_contacts()
@@ -1059,10 +1303,22 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             .filter(|wc| wc.wall as usize == k && (wc.particle as usize) < p.len())
             .map(|wc| {
                 let x = p.x[wc.particle as usize];
-                (((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(), wc.normal_force)
+                (
+                    ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(),
+                    wc.normal_force,
+                )
             })
             .collect();
-        let prof = measure::plate_stress_profile(&forces, rp / 10.0, rp, weight, height, base_r, rho_ba, g);
+        let prof = measure::plate_stress_profile(
+            &forces,
+            rp / 10.0,
+            rp,
+            weight,
+            height,
+            base_r,
+            rho_ba,
+            g,
+        );
         let mut pile = json!({
             "plate": pname,
             "particles_on_plate": on.len(),
@@ -1078,8 +1334,19 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 pile["mass_balance"] = json!({"plate_force_n": pr.plate_force_n, "weight_n": pr.weight_n, "rel_error": pr.balance_rel_error});
                 if !opts.no_figures {
                     let f = out.join("plate-stress.png");
-                    let pts: Vec<(f64, f64)> = pr.bins.iter().map(|b| (b.r_over_r, b.sigma_norm)).collect();
-                    plot::line_plot(&f, "normal stress on the plate", "r / R", "sigma / (rho_ba g H)", &[Series { label: "SPH", points: &pts, markers: true }])?;
+                    let pts: Vec<(f64, f64)> =
+                        pr.bins.iter().map(|b| (b.r_over_r, b.sigma_norm)).collect();
+                    plot::line_plot(
+                        &f,
+                        "normal stress on the plate",
+                        "r / R",
+                        "sigma / (rho_ba g H)",
+                        &[Series {
+                            label: "SPH",
+                            points: &pts,
+                            markers: true,
+                        }],
+                    )?;
                     figures.push(f.display().to_string());
                 }
             }
@@ -1112,7 +1379,9 @@ fn draw_snapshot(
     let three_d = scene.domain.dimension == Dimensionality::ThreeD;
     let yc = 0.5 * (scene.domain.min[1].si + scene.domain.max[1].si);
     // In 3D a slice through the centre (|y - yc| < 1.5 h0) shows the section, as in Fig. 5.
-    let keep: Vec<usize> = (0..p.len()).filter(|&i| !three_d || (p.x[i].y - yc).abs() < 1.5 * h0).collect();
+    let keep: Vec<usize> = (0..p.len())
+        .filter(|&i| !three_d || (p.x[i].y - yc).abs() < 1.5 * h0)
+        .collect();
     let xz: Vec<(f64, f64)> = keep.iter().map(|&i| (p.x[i].x, p.x[i].z)).collect();
     let hh: Vec<f64> = keep.iter().map(|&i| h[i]).collect();
     let title = if since_gate {
@@ -1156,7 +1425,11 @@ pub fn report(s: &Value) -> String {
     if let Some(a) = s.get("repose_angles_deg").and_then(|a| a.as_object()) {
         for (k, v) in a {
             if let Some(d) = v.get("angle_deg") {
-                r += &format!("\nrepose {k}: {:.1} +- {:.1} deg", d.as_f64().unwrap_or(0.0), v["stderr_deg"].as_f64().unwrap_or(0.0));
+                r += &format!(
+                    "\nrepose {k}: {:.1} +- {:.1} deg",
+                    d.as_f64().unwrap_or(0.0),
+                    v["stderr_deg"].as_f64().unwrap_or(0.0)
+                );
             }
         }
     }
@@ -1174,6 +1447,15 @@ pub fn report(s: &Value) -> String {
             r += &format!("\nfigure {}", x.as_str().unwrap_or(""));
         }
     }
-    r += &format!("\nsummary in {}", s["outputs"]["series"].as_str().map(|p| Path::new(p).with_file_name("summary.json").display().to_string()).unwrap_or_default());
+    r += &format!(
+        "\nsummary in {}",
+        s["outputs"]["series"]
+            .as_str()
+            .map(|p| Path::new(p)
+                .with_file_name("summary.json")
+                .display()
+                .to_string())
+            .unwrap_or_default()
+    );
     r
 }
