@@ -56,7 +56,7 @@ fn every_shipped_example_runs_a_step() {
             ],
         ),
         ("pile.toml", &["stages.pour.t_end=\"0.1 ms\""]),
-        ("pile-preview.toml", &["stages.pour.t_end=\"2 ms\""]),
+        ("pile-preview.toml", &["stages.pour.t_end=\"5 ms\""]),
     ];
     for (name, set) in cases {
         let out = tmp(name);
