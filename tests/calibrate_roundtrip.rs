@@ -153,11 +153,16 @@ fn gauge_free_gamma_leaves_the_stress_products_fixed() {
         );
     }
     assert!((o.law.state.rho_0 / truth.state.rho_0 - 1.0).abs() < 1e-9);
+    // gamma is the gauge: it is not a parameter of the joint fit (absent from its correlation
+    // matrix); its interval comes from the state stage that fixes it.
+    assert!(!o
+        .report
+        .correlation_names
+        .iter()
+        .any(|n| n == "state.gamma"));
     let r = o.report.param("state.gamma").unwrap();
-    assert!(
-        r.se.is_none(),
-        "gamma is the gauge: no interval from the joint fit"
-    );
+    let se = r.se.expect("gamma's interval from the state stage");
+    assert!(se.is_finite() && se >= 0.0, "se {se}");
 }
 
 #[test]
