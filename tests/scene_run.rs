@@ -146,12 +146,9 @@ fn slit_scene_conserves_mass_exactly() {
 /// discharged mass) the discharged mass is a straight line in time (R^2 > 0.95: a steady
 /// rate, as a hopper's is by Beverloo's argument).
 ///
-/// IGNORED: with `calibration/handwritten-glass.json` the bed does not drain at all (0 kg in
-/// 60 ms: the IPs over the open slit stay in a noisy state with densities between 1410 and
-/// 1575 kg/m^3 and speeds up to 1.5 m/s, but no net flow). A solver/law issue to be solved
-/// before this test can pass; see the run branch report.
+/// Regression: without the solver's tension cutoff (`sph::Tension::Cutoff`) the law's
+/// tensile stress held the bed as an arch over the slit and 0 kg left.
 #[test]
-#[ignore = "the bed does not drain with the hand-written law (see doc comment)"]
 fn slit_discharge_is_steady() {
     let dir = tmp("slit-rate");
     let sc = scene_file(&dir, SLIT);
@@ -205,9 +202,10 @@ fn resumed_run_equals_uninterrupted() {
 /// law's rho_0 / rho_p within 1 % - the initial 0.60 relaxes to it, as the state equation says.
 ///
 /// IGNORED: the bed does not come to rest within the 0.5 s cap with the hand-written law
-/// (same noisy state as in `slit_discharge_is_steady`).
+/// (with the tension cutoff the fastest IP is still at ~4 mm/s at the cap; without it the
+/// bed stayed in a noisy state). To be solved in the scene issue.
 #[test]
-#[ignore = "the bed does not settle with the hand-written law (see doc comment)"]
+#[ignore = "the bed does not come to rest within the cap (see doc comment)"]
 fn small_bed_settles_to_the_laws_packing() {
     let dir = tmp("settle");
     let text = SLIT

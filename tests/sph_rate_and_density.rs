@@ -3,7 +3,7 @@
 
 use grainsph::sph::testing::{LinearFluid, ViscousFluid};
 use grainsph::sph::{
-    Boundaries, DensityMode, Dim, Particles, Periodic, RateStress, Settings, Solver,
+    Boundaries, DensityMode, Dim, Particles, Periodic, RateStress, Settings, Solver, Tension,
 };
 use nalgebra::Vector3;
 
@@ -49,6 +49,8 @@ fn shear_wave_decay(mode: RateStress, n: usize) -> (f64, f64) {
         alpha: 0.0,
         h_factor: 1.3,
         rate_stress: mode,
+        // A Newtonian fluid carries tensile principal stresses: the granular cutoff is off.
+        tension: Tension::Allow,
         ..Settings::default()
     };
     let mut s = Solver::new(p, law, periodic_2d(l), settings).expect("setup");
@@ -111,4 +113,21 @@ fn summation_density_of_a_uniform_lattice() {
         .fold((f64::INFINITY, 0.0f64), |a, &x| (a.0.min(x), a.1.max(x)));
     assert!(hi - lo < 1e-9 * rho, "densities spread {lo}..{hi}");
     assert!((lo - rho).abs() < 0.01 * rho, "summation density {lo}");
+}
+
+/// The tension cutoff (granular packings carry no tension): a compressive stress passes
+/// unchanged (bit for bit), a tensile principal value is clipped to zero while the principal
+/// directions and the compressive values are kept (to round-off of the eigen-decomposition).
+#[test]
+fn tension_cutoff_clips_only_tensile_principal_stresses() {
+    use grainsph::sph::equations::{clip_tension, compressive};
+    use nalgebra::{Matrix3, Rotation3};
+    let r = Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+    let comp = r * Matrix3::from_diagonal(&Vector3::new(5e3, 2e3, 1e2)) * r.transpose();
+    assert!(compressive(&comp));
+    let tens = r * Matrix3::from_diagonal(&Vector3::new(5e3, -2e3, 1e2)) * r.transpose();
+    assert!(!compressive(&tens));
+    let clipped = clip_tension(&tens);
+    let want = r * Matrix3::from_diagonal(&Vector3::new(5e3, 0.0, 1e2)) * r.transpose();
+    assert!((clipped - want).norm() < 1e-9 * 5e3, "{clipped} vs {want}");
 }

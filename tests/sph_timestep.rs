@@ -3,7 +3,9 @@
 //! (Eqs. 25-26); Euler, leapfrog and RK4 show their orders on a smooth SPH problem.
 
 use grainsph::sph::testing::{LinearFluid, StateEquationLaw};
-use grainsph::sph::{Boundaries, Dim, DtMode, Particles, Periodic, Scheme, Settings, Solver};
+use grainsph::sph::{
+    Boundaries, Dim, DtMode, Particles, Periodic, Scheme, Settings, Solver, Tension,
+};
 use nalgebra::Vector3;
 
 #[test]
@@ -74,6 +76,9 @@ fn wave(scheme: Scheme, steps: usize, t_end: f64) -> Particles {
         gravity: Vector3::zeros(),
         alpha: 0.0,
         h_factor: 1.3,
+        // A linear-pressure fluid wave has tensile half-periods: the granular cutoff is off,
+        // or the smooth problem would not be smooth.
+        tension: Tension::Allow,
         ..Settings::default()
     };
     let fluid = LinearFluid {

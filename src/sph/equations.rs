@@ -19,7 +19,7 @@ use super::integrate::OdeSystem;
 use super::kernel::{invert_moment, CubicSpline, Dim};
 use super::neighbours::{NeighbourList, NOT_OWNER};
 use super::particles::Particles;
-use super::solver::{DensityMode, RateStress, Settings};
+use super::solver::{DensityMode, RateStress, Settings, Tension};
 use super::SphError;
 use crate::law::{ClampCounts, ConstitutiveLaw};
 
@@ -484,6 +484,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
         // Law pass over the real particles.
         let cap = self.rho_cap();
         let rho0 = self.law.rho_0();
+        let cutoff = self.s.tension == Tension::Cutoff;
         let law = &self.law;
         let (real, ghost) = self.nb.split_at_mut(n);
         let (clamps, _capped) = (
@@ -504,7 +505,10 @@ impl<L: ConstitutiveLaw> Sph<L> {
                         rho
                     };
                     let e_eff = if rho <= rho0 { Matrix3::zeros() } else { *e };
-                    let s = law.stress(&e_eff, d, rc, &mut cc);
+                    let mut s = law.stress(&e_eff, d, rc, &mut cc);
+                    if cutoff && !compressive(&s) {
+                        s = clip_tension(&s);
+                    }
                     *sig = s;
                     b.c = law.sound_speed(rc);
                     b.s = Sym::from_matrix(&(s / (rho * rho))).c;
@@ -995,4 +999,28 @@ impl<L: ConstitutiveLaw> OdeSystem<Particles> for Sph<L> {
             .sum();
         self.counters.density_clamped += clamped;
     }
+}
+
+/// Is the symmetric stress positive semi-definite (no tensile principal value, compression
+/// positive)? Sylvester's criterion on all principal minors: cheap, so the eigen-decomposition
+/// runs only for the few particles that need clipping.
+#[inline]
+pub fn compressive(s: &Matrix3<f64>) -> bool {
+    let (a, b, c) = (s[(0, 0)], s[(1, 1)], s[(2, 2)]);
+    let (x, y, z) = (s[(0, 1)], s[(1, 2)], s[(0, 2)]);
+    a >= 0.0
+        && b >= 0.0
+        && c >= 0.0
+        && a * b - x * x >= 0.0
+        && b * c - y * y >= 0.0
+        && a * c - z * z >= 0.0
+        && s.determinant() >= 0.0
+}
+
+/// Clip the tensile principal stresses of a symmetric stress to zero, keeping its principal
+/// directions.
+pub fn clip_tension(s: &Matrix3<f64>) -> Matrix3<f64> {
+    let eig = nalgebra::SymmetricEigen::new(*s);
+    let l = eig.eigenvalues.map(|v| v.max(0.0));
+    eig.eigenvectors * Matrix3::from_diagonal(&l) * eig.eigenvectors.transpose()
 }

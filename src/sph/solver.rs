@@ -38,6 +38,20 @@ pub enum RateStress {
     TwoPass,
 }
 
+/// What the solver does with tensile stress from the law. A granular packing cannot carry
+/// tension, but Eqs. 15-20 evaluated literally give tension whenever a packing above rho_0 is
+/// stretched; left in, it makes beds arch over an open slit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tension {
+    /// Keep the law's stress as it is.
+    Allow,
+    /// Clip tensile principal stresses to zero (compression positive: negative eigenvalues),
+    /// keeping the principal directions (default).
+    #[default]
+    Cutoff,
+}
+
 /// How the time step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -106,6 +120,8 @@ pub struct Settings {
     pub rate_stress: RateStress,
     /// Clamp densities below rho_max (1 - margin).
     pub rho_max_margin: f64,
+    /// Tension treatment of the law's stress.
+    pub tension: Tension,
     /// Watchdog limits.
     pub watchdog: WatchdogSettings,
     /// Skin in metres (derived at start from skin_fraction; 0 means derive).
@@ -134,6 +150,7 @@ impl Default for Settings {
             gradient_correction: true,
             rate_stress: RateStress::Lagged,
             rho_max_margin: 0.005,
+            tension: Tension::Cutoff,
             watchdog: WatchdogSettings::default(),
             skin: 0.0,
         }
