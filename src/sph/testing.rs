@@ -170,6 +170,15 @@ pub struct ViscousFluid {
     pub eta: f64,
 }
 
+impl ViscousFluid {
+    fn linear(&self) -> LinearFluid {
+        LinearFluid {
+            c0: self.c0,
+            rho_ref: self.rho_ref,
+        }
+    }
+}
+
 impl ConstitutiveLaw for ViscousFluid {
     fn stress(
         &self,
@@ -181,17 +190,18 @@ impl ConstitutiveLaw for ViscousFluid {
         clamps.evaluations += 1;
         Matrix3::identity() * self.pressure(rho_b) - d * (2.0 * self.eta)
     }
+    // The equation of state is the linear fluid's: one definition.
     fn pressure(&self, rho_b: f64) -> f64 {
-        self.c0 * self.c0 * (rho_b - self.rho_ref)
+        self.linear().pressure(rho_b)
     }
-    fn sound_speed(&self, _rho_b: f64) -> f64 {
-        self.c0
+    fn sound_speed(&self, rho_b: f64) -> f64 {
+        self.linear().sound_speed(rho_b)
     }
     fn rho_0(&self) -> f64 {
-        0.0
+        self.linear().rho_0()
     }
     fn rho_max(&self) -> f64 {
-        100.0 * self.rho_ref
+        self.linear().rho_max()
     }
     fn has_rate_term(&self) -> bool {
         true
