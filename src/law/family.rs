@@ -200,6 +200,26 @@ impl Coef {
         }
     }
 
+    /// Derivative dA/dx of the value with respect to the strain magnitude at `x` >= 0 (for
+    /// the law's tangent stiffness, which bounds the time step).
+    #[inline]
+    pub fn deriv(&self, x: f64) -> f64 {
+        let p = &self.p;
+        match self.family {
+            Family::Zero => 0.0,
+            Family::Polynomial { degree } => poly_deriv(&p[..=degree as usize], x),
+            Family::Power => p[0] * p[2] * (x + p[1]).powf(p[2] - 1.0),
+            Family::Saturating => {
+                let q = 1.0 + x / p[1];
+                -p[0] / (p[1] * q * q)
+            }
+            Family::PolePolynomial { degree } => {
+                let q = x + p[1];
+                -p[0] / (q * q) + poly_deriv(&p[2..=degree as usize + 2], x)
+            }
+        }
+    }
+
     /// Derivative of the value with respect to each parameter at `x` (for the delta-method
     /// bands of the fit report); entries beyond `n_params` are zero.
     pub fn dparams(&self, x: f64) -> [f64; MAX_COEF_PARAMS] {
@@ -239,4 +259,14 @@ impl Coef {
         }
         g
     }
+}
+
+/// d/dx of sum_i c_i x^i (Horner).
+#[inline]
+fn poly_deriv(c: &[f64], x: f64) -> f64 {
+    let mut v = 0.0;
+    for i in (1..c.len()).rev() {
+        v = v * x + i as f64 * c[i];
+    }
+    v
 }

@@ -15,7 +15,7 @@ pub mod yuu_umekage;
 pub use family::{Coef, Family};
 pub use file::{LawFile, LawFileError};
 pub use state::{StateEquation, StateForm};
-pub use yuu_umekage::{LawOptions, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage};
+pub use yuu_umekage::{LawOptions, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage};
 
 /// How often an evaluation left the law's validity ranges and was clamped. Counted per
 /// evaluation so the solver can report the fraction of clamped evaluations.
@@ -56,6 +56,14 @@ pub trait ConstitutiveLaw: Send + Sync {
     fn pressure(&self, rho_b: f64) -> f64;
     /// Sound speed sqrt(dP/drho) at rho_b, m/s; used by the Courant time step.
     fn sound_speed(&self, rho_b: f64) -> f64;
+    /// Speed of the fastest small-amplitude wave of the law at strain `e` and density `rho_b`,
+    /// m/s: the Courant time step (Eq. 25) and the artificial viscosity use it. The default is
+    /// the state equation's sound speed (Eq. 26); a law whose strain terms are stiffer than its
+    /// state equation must return the larger speed, or an explicit step is unstable.
+    fn wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
+        let _ = e;
+        self.sound_speed(rho_b)
+    }
     /// Density below which the material carries no strain memory (reset rule), kg/m^3.
     fn rho_0(&self) -> f64;
     /// Maximum packing density; the solver clamps below it, kg/m^3.

@@ -84,6 +84,28 @@ pub enum StrainSign {
     TensionPositive,
 }
 
+/// How the cross-coupling terms (A3 in the normal rows, A5 and A6 in the shear rows) see the
+/// sign of the shear strains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearCoupling {
+    /// As printed (Eqs. 15-20): A3 (E'_xy + E'_xz), A5 E'_xz, A6 E'_zy. A normal stress then
+    /// changes sign with the sense of a shear, so the law is not invariant under a mirror
+    /// reflection of the axes: shearing one way compresses, the other way pulls.
+    #[default]
+    Signed,
+    /// Invariant under reflections of each axis: A3 -(|E'_xy| + |E'_xz|) (shear of either sense
+    /// adds the same normal stress: dilatancy), and in the shear rows
+    /// sgn(E'_xy) (A5 |E'_xz| + A6 |E'_zy|) (cyclic), with sgn smoothed as E'_xy / max(|E'_xy|, 1e-3)
+    /// so the stress stays continuous. Identical to `signed` on loadings whose shear strains
+    /// are all negative in E' (positive in E for compression_positive), e.g. simple shear with
+    /// a positive rate.
+    ReflectionSymmetric,
+}
+
+/// Smoothing strain of the sign in [`ShearCoupling::ReflectionSymmetric`].
+pub const SIGN_SMOOTHING: f64 = 1e-3;
+
 /// Every open choice of the law, written into the law file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -96,6 +118,9 @@ pub struct LawOptions {
     pub units: Units,
     /// Sign of the strain in Eqs. 15-20.
     pub strain_sign: StrainSign,
+    /// Sign convention of the cross-coupling terms (absent in older law files: `signed`).
+    #[serde(default)]
+    pub shear_coupling: ShearCoupling,
 }
 
 /// Ranges the law was fitted on; evaluation outside them clamps and counts.
@@ -151,6 +176,37 @@ pub struct StressParts {
     pub rate_stress: Matrix3<f64>,
     /// tau of Eq. 22, Pa.
     pub tau: f64,
+}
+
+/// The cross-coupling strain entries for E' (already sign-adjusted): for each normal row i the
+/// A3 base (E'_ij + E'_ik), and for each shear row (xy, yz, zx) the A5 and A6 bases.
+#[inline]
+fn coupling_bases(es: &Matrix3<f64>, c: ShearCoupling) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let ee = |i: usize, j: usize| es[(i, j)];
+    match c {
+        ShearCoupling::Signed => (
+            [
+                ee(0, 1) + ee(0, 2),
+                ee(1, 0) + ee(1, 2),
+                ee(2, 0) + ee(2, 1),
+            ],
+            [ee(0, 2), ee(1, 0), ee(2, 1)],
+            [ee(2, 1), ee(0, 2), ee(1, 0)],
+        ),
+        ShearCoupling::ReflectionSymmetric => {
+            let m = |i: usize, j: usize| -ee(i, j).abs();
+            let sg = |i: usize, j: usize| {
+                let v = ee(i, j);
+                -v / v.abs().max(SIGN_SMOOTHING)
+            };
+            let (sxy, syz, szx) = (sg(0, 1), sg(1, 2), sg(2, 0));
+            (
+                [m(0, 1) + m(0, 2), m(1, 0) + m(1, 2), m(2, 0) + m(2, 1)],
+                [sxy * m(0, 2), syz * m(1, 0), szx * m(2, 1)],
+                [sxy * m(2, 1), syz * m(0, 2), szx * m(1, 0)],
+            )
+        }
+    }
 }
 
 impl YuuUmekage {
@@ -215,17 +271,15 @@ impl YuuUmekage {
         let f = self.f(rho);
         let fa = f * self.alpha;
         let ee = |i: usize, j: usize| es[(i, j)];
-        let sxx =
-            fa * (a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * (ee(0, 1) + ee(0, 2)));
-        let syy =
-            fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * (ee(1, 0) + ee(1, 2)));
-        let szz =
-            fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * (ee(2, 0) + ee(2, 1)));
+        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
+        let sxx = fa * (a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * c3[0]);
+        let syy = fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * c3[1]);
+        let szz = fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * c3[2]);
         let tau = (sxx + syy + szz).abs() / 2.0;
         let ft = f * tau;
-        let sxy = ft * (a[3] * ee(0, 1) + a[4] * ee(0, 2) + a[5] * ee(2, 1));
-        let syz = ft * (a[3] * ee(1, 2) + a[4] * ee(1, 0) + a[5] * ee(0, 2));
-        let szx = ft * (a[3] * ee(2, 0) + a[4] * ee(2, 1) + a[5] * ee(1, 0));
+        let sxy = ft * (a[3] * ee(0, 1) + a[4] * c5[0] + a[5] * c6[0]);
+        let syz = ft * (a[3] * ee(1, 2) + a[4] * c5[1] + a[5] * c6[1]);
+        let szx = ft * (a[3] * ee(2, 0) + a[4] * c5[2] + a[5] * c6[2]);
         let static_stress = Matrix3::new(sxx, sxy, szx, sxy, syy, syz, szx, syz, szz);
 
         let mut rate_stress = Matrix3::zeros();
@@ -282,6 +336,7 @@ impl YuuUmekage {
             StrainSign::TensionPositive => *e,
         };
         let ee = |i: usize, j: usize| es[(i, j)];
+        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
         let f = self.f(rho);
         let fa = f * self.alpha;
@@ -293,18 +348,10 @@ impl YuuUmekage {
                 ee(2, 2) + ee(0, 0),
                 ee(0, 0) + ee(1, 1),
             ],
-            [
-                ee(0, 1) + ee(0, 2),
-                ee(1, 0) + ee(1, 2),
-                ee(2, 0) + ee(2, 1),
-            ],
+            c3,
         ];
         // Shear-row bases (xy, yz, zx) for A4, A5, A6.
-        let sb = [
-            [ee(0, 1), ee(1, 2), ee(2, 0)],
-            [ee(0, 2), ee(1, 0), ee(2, 1)],
-            [ee(2, 1), ee(0, 2), ee(1, 0)],
-        ];
+        let sb = [[ee(0, 1), ee(1, 2), ee(2, 0)], c5, c6];
         let n: [f64; 3] =
             std::array::from_fn(|i| fa * (a[0] * nb[0][i] + a[1] * nb[1][i] + a[2] * nb[2][i]));
         let tr = n[0] + n[1] + n[2];
@@ -347,6 +394,49 @@ impl YuuUmekage {
             ds[k] = sym([0.0; 3], std::array::from_fn(|i| f * tau * sb[k - 3][i]));
         }
         (stress, ds, rd1 * tau, rd2 * tau, x)
+    }
+
+    /// Tangent wave speed at strain `e` and density `rho_b`, m/s (see
+    /// `ConstitutiveLaw::wave_speed`). With x = |E| and g_k = |A_k(x)| + x |A_k'(x)|:
+    /// longitudinal modulus M = |f alpha| (|A1| + x (|A1'| + 2 |A2'| + 2 |A3'|))
+    /// + rho s^2 b (the direct strain stiffness of a normal row along a principal direction,
+    /// plus the state equation's stiffness times the bracket b = max_i |n_i| / (f alpha));
+    /// shear modulus G = |f| (tau (g4 + g5 + g6) + |d tau / d E| (|A4| + |A5| + |A6|) x).
+    /// The speed is sqrt(max(M, G) / rho), and never below the state equation's sound speed.
+    /// With the pole family a/(x + e0) the small-strain modulus is P a / e0: for the shipped
+    /// law about 3x the state equation's wave speed, which is why this bound exists.
+    pub fn tangent_wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
+        let v = &self.validity;
+        let cap = v.rho_b[1].min(self.state.rho_cap());
+        let rho = rho_b.min(cap);
+        let cs = self.state.sound_speed(rho);
+        let mut x = self.strain_norm(e);
+        let mut es = *e;
+        if x > v.strain[1] {
+            es *= v.strain[1] / x;
+            x = v.strain[1];
+        } else if x < v.strain[0] {
+            x = v.strain[0];
+        }
+        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let da: [f64; 6] = std::array::from_fn(|k| self.a[k].deriv(x).abs());
+        let fa = (self.f(rho) * self.alpha).abs();
+        let ee = |i: usize, j: usize| es[(i, j)];
+        let (c3, _, _) = coupling_bases(&es, self.options.shear_coupling);
+        let row = |i: usize, j: usize, k: usize| {
+            a[0] * ee(i, i) + a[1] * (ee(j, j) + ee(k, k)) + a[2] * c3[i]
+        };
+        let n = [row(0, 1, 2), row(1, 2, 0), row(2, 0, 1)];
+        let b = n.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let tau = fa * (n[0] + n[1] + n[2]).abs() / 2.0;
+        let dn = x * (da[0] + 2.0 * da[1] + 2.0 * da[2]);
+        let m_long = fa * (a[0].abs() + dn) + rho * cs * cs * b;
+        let g_sum: f64 = (3..6).map(|k| a[k].abs() + x * da[k]).sum();
+        let a_sum: f64 = (3..6).map(|k| a[k].abs()).sum();
+        let dtau = 1.5 * fa * (2.0 * a[2].abs() + dn);
+        let g = self.f(rho).abs() * (tau * g_sum + dtau * a_sum * x);
+        let c2 = m_long.max(g) / rho.max(1e-300);
+        c2.sqrt().max(cs)
     }
 
     /// Copy with the validity ranges removed (for fitting and for reference evaluations).
@@ -461,6 +551,9 @@ impl ConstitutiveLaw for YuuUmekage {
     }
     fn sound_speed(&self, rho_b: f64) -> f64 {
         self.state.sound_speed(rho_b)
+    }
+    fn wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
+        self.tangent_wave_speed(e, rho_b)
     }
     fn rho_0(&self) -> f64 {
         self.state.rho_0

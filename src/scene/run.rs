@@ -892,6 +892,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
 
     'stages: while rs.stage < scene.stages.len() {
         let stg = scene.stages[rs.stage].clone();
+        // Set on every entry (also on resume): the solver's settings come from the scene.
+        solver.set_damping(stg.damping_time.map_or(0.0, |t| 1.0 / t.si))?;
         if !rs.stage_started {
             for g in &stg.open {
                 if !solver.set_wall_enabled(g, false) {
@@ -1003,8 +1005,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 c.rates = None;
                 c.build = None;
                 c.d_prev.resize(n, Matrix3::zeros());
-                solver =
-                    Solver::from_checkpoint(c, st.law, st.boundaries.clone(), st.settings.clone())?;
+                // Current settings and walls (damping of the stage, gates opened so far).
+                let (settings, walls) = (solver.settings().clone(), solver.boundaries().clone());
+                solver = Solver::from_checkpoint(c, st.law, walls, settings)?;
             }
             if last_draw.elapsed().as_secs_f64() > 0.25 {
                 last_draw = std::time::Instant::now();

@@ -345,6 +345,10 @@ pub struct Stage {
     /// End at this absolute simulation time.
     #[serde(default)]
     pub t_end: Option<Time>,
+    /// Velocity relaxation time during this stage: a linear damping -v / damping_time on
+    /// every IP (non-physical; for preparing a settled bed, never for a measured stage).
+    #[serde(default)]
+    pub damping_time: Option<Time>,
 }
 
 /// Output settings.

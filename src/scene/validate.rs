@@ -227,6 +227,14 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 "needs an end: settle_speed (with duration as a cap), duration or t_end".into(),
             ));
         }
+        if let Some(t) = st.damping_time {
+            if !(t.si > 0.0 && t.si.is_finite()) {
+                return Err(bad(
+                    &format!("{key}.damping_time"),
+                    format!("{} s: a positive, finite time", t.si),
+                ));
+            }
+        }
         for g in &st.open {
             let gated = matches!(
                 s.geometry.get(g),

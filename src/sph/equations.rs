@@ -510,7 +510,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
                         s = clip_tension(&s);
                     }
                     *sig = s;
-                    b.c = law.sound_speed(rc);
+                    b.c = law.wave_speed(&e_eff, rc);
                     b.s = Sym::from_matrix(&(s / (rho * rho))).c;
                     (cc, nc)
                 },

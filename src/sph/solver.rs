@@ -479,11 +479,18 @@ impl<L: ConstitutiveLaw> Solver<L> {
         let cap = self.sph.rho_cap();
         let p = &self.state;
         // h decreases with density, so h_min is h at the largest density (one cube root).
+        let rho0 = law.rho_0();
         let (cmax, rmax) = (0..p.len())
             .into_par_iter()
             .map(|i| {
                 let r = p.rho[i].min(cap);
-                (law.sound_speed(r) + p.v[i].norm(), p.rho[i])
+                // The law's fastest wave at the strain it sees (zero at or below rho_0).
+                let c = if p.rho[i] <= rho0 {
+                    law.wave_speed(&Matrix3::zeros(), r)
+                } else {
+                    law.wave_speed(&p.e[i], r)
+                };
+                (c + p.v[i].norm(), p.rho[i])
             })
             .reduce(|| (0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
         let hmin = self.sph.h_of(rmax);
@@ -712,6 +719,23 @@ impl<L: ConstitutiveLaw> Solver<L> {
     /// the stored rates are kept (reordered).
     pub fn rebuild_now(&mut self) {
         self.sort_and_rebuild();
+    }
+
+    /// Set the linear velocity damping (1/s; non-physical, for preparing settled states). The
+    /// stored rates are invalidated, so the next step re-evaluates them with the new value.
+    pub fn set_damping(&mut self, damping: f64) -> Result<(), SphError> {
+        if !(damping >= 0.0 && damping.is_finite()) {
+            return Err(SphError::Setting {
+                field: "damping",
+                value: damping.to_string(),
+                allowed: "non-negative, finite, 1/s",
+            });
+        }
+        if damping != self.sph.s.damping {
+            self.sph.s.damping = damping;
+            self.stepper.invalidate();
+        }
+        Ok(())
     }
 
     /// Re-evaluate the rates at the current state (after changing it from outside).
