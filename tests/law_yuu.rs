@@ -269,3 +269,119 @@ fn pole_polynomial_family_value_derivatives_and_rules() {
         );
     }
 }
+
+/// The shipped (fitted) law, as the solver uses it.
+fn shipped() -> YuuUmekage {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("calibration/glass-200um.json");
+    grainsph::law::LawFile::load_law(&p).unwrap()
+}
+
+/// dA/d|E| of every family equals a central finite difference (step 1e-6, error O(1e-10)
+/// relative for these smooth functions away from x = 0).
+#[test]
+fn coefficient_derivatives_match_finite_differences() {
+    let coefs = [
+        Coef::new(Family::Polynomial { degree: 3 }, &[1.0, -2.0, 3.0, -4.0]),
+        Coef::new(Family::Power, &[2.0, 0.01, -0.7]),
+        Coef::new(Family::Saturating, &[5.0, 0.05]),
+        Coef::new(
+            Family::PolePolynomial { degree: 2 },
+            &[1.2, 0.002, -8.0, 300.0, -1000.0],
+        ),
+    ];
+    for c in coefs {
+        for x in [0.003, 0.05, 0.3, 0.9] {
+            let h = 1e-6;
+            let fd = (c.eval(x + h) - c.eval(x - h)) / (2.0 * h);
+            let d = c.deriv(x);
+            assert!(
+                (d - fd).abs() <= 1e-6 * (1.0 + fd.abs()),
+                "{:?} at {x}: {d} vs {fd}",
+                c.family
+            );
+        }
+    }
+}
+
+/// The law's wave speed bounds the speed of a real plane wave: for a uniaxial strain increment
+/// along each axis from a set of states (E along principal directions and sheared, densities
+/// from just above rho_0 to near the fitted top), the longitudinal modulus M = d sigma_nn /
+/// d eps (strain and density change together, as in a P-wave) from finite differences of the
+/// law itself satisfies M / rho <= c^2. And the bound is not wildly conservative: at the
+/// stiffest of those states it is within a factor 3 of the measured modulus (a factor 3 in c
+/// is a factor 3 in the number of steps).
+#[test]
+fn wave_speed_bounds_the_longitudinal_modulus_of_the_shipped_law() {
+    let l = shipped();
+    let mut worst_ratio = 0.0f64;
+    let mut cc = ClampCounts::default();
+    let states = [
+        sym([-0.001, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        sym([0.0, 0.0, -0.0005, 0.0, 0.0, 0.0]),
+        sym([-0.01, -0.01, -0.01, 0.0, 0.0, 0.0]),
+        sym([0.02, -0.01, -0.03, 0.01, 0.0, 0.05]),
+        sym([-0.05, 0.0, 0.03, 0.0, 0.0, -0.08]),
+        sym([0.0, 0.0, 0.0, 0.2, 0.0, 0.0]),
+    ];
+    for rho in [1475.0, 1500.0, 1540.0, 1570.0] {
+        for e in &states {
+            let c = l.wave_speed(e, rho);
+            assert!(c >= l.sound_speed(rho));
+            for k in 0..3 {
+                // Uniaxial stretch eps along k: Almansi dE_kk = d eps (to first order at any E
+                // along a principal axis; the sheared states are within the bound's margin),
+                // density rho (1 - d eps).
+                let h = 1e-7;
+                let mut de = Matrix3::zeros();
+                de[(k, k)] = h;
+                let d = Matrix3::zeros();
+                let sp = l.stress(&(e - de), &d, rho * (1.0 + h), &mut cc)[(k, k)];
+                let sm = l.stress(&(e + de), &d, rho * (1.0 - h), &mut cc)[(k, k)];
+                let m = (sp - sm) / (2.0 * h);
+                let c2_wave = m.abs() / rho;
+                assert!(
+                    c2_wave <= c * c * (1.0 + 1e-6),
+                    "rho {rho}, E {e}, axis {k}: wave {} > bound {c}",
+                    c2_wave.sqrt()
+                );
+                worst_ratio = worst_ratio.max(c2_wave.sqrt() / c);
+            }
+        }
+    }
+    assert!(worst_ratio > 1.0 / 3.0, "bound too loose: best ratio {worst_ratio}");
+}
+
+/// With `reflection_symmetric` coupling, mirroring an axis (x -> -x flips E_xy and E_xz)
+/// leaves every normal stress unchanged and flips exactly the shear stresses that involve x;
+/// with the printed `signed` coupling the normal stress changes (the asymmetry it removes).
+/// On a strain whose shear entries are all positive in E (negative in E', simple shear with a
+/// positive rate) both readings give the same stress, to round-off.
+#[test]
+fn reflection_symmetric_coupling_is_mirror_invariant_and_agrees_on_positive_shear() {
+    let mut l = law();
+    let d = Matrix3::zeros();
+    let mut cc = ClampCounts::default();
+    let rho = 1.05 * l.rho_0();
+    let e = sym([0.01, -0.02, 0.015, 0.03, 0.02, -0.04]);
+    let mut m = Matrix3::identity();
+    m[(0, 0)] = -1.0;
+    let em = m * e * m;
+    l.options.shear_coupling = grainsph::law::ShearCoupling::ReflectionSymmetric;
+    let s = l.stress(&e, &d, rho, &mut cc);
+    let sm = l.stress(&em, &d, rho, &mut cc);
+    let want = m * s * m;
+    assert!((sm - want).norm() <= 1e-12 * s.norm(), "{sm} vs {want}");
+    l.options.shear_coupling = grainsph::law::ShearCoupling::Signed;
+    let s = l.stress(&e, &d, rho, &mut cc);
+    let sm = l.stress(&em, &d, rho, &mut cc);
+    assert!(
+        (sm[(1, 1)] - s[(1, 1)]).abs() > 0.1 * s[(1, 1)].abs(),
+        "{s} {sm}"
+    );
+    // All shear entries positive in E, and above the sign's smoothing strain.
+    let e = sym([0.01, -0.02, 0.015, 0.03, 0.02, 0.04]);
+    let a = l.stress(&e, &d, rho, &mut cc);
+    l.options.shear_coupling = grainsph::law::ShearCoupling::ReflectionSymmetric;
+    let b = l.stress(&e, &d, rho, &mut cc);
+    assert!((a - b).norm() <= 1e-12 * a.norm(), "{a} vs {b}");
+}

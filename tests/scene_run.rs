@@ -196,23 +196,20 @@ fn resumed_run_equals_uninterrupted() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A small 2D bed on a floor settles: the stage ends because every IP is slower than
-/// 100 um/s (not at its cap), and with the hand-written law (stress-free below rho_0 =
-/// 0.55 rho_p, an overburden of ~150 Pa compresses by < 0.2 kg/m3) the settled packing is the
-/// law's rho_0 / rho_p within 1 % - the initial 0.60 relaxes to it, as the state equation says.
-///
-/// IGNORED: the bed does not come to rest within the 0.5 s cap with the hand-written law
-/// (with the tension cutoff the fastest IP is still at ~4 mm/s at the cap; without it the
-/// bed stayed in a noisy state). To be solved in the scene issue.
+/// A small 2D bed on a floor settles: the stage ends because every IP stays slower than
+/// 100 um/s for 5 ms (not at its cap), and the settled packing is the initial 0.60 within
+/// 0.5 %. Why the initial one: the law carries no stress at E = 0, so the lattice is an
+/// equilibrium whatever its density (above rho_0 = 0.55 rho_p here); gravity only adds the
+/// strain that carries the overburden, rho g H ~ 150 Pa against a small-strain modulus of the
+/// order of MPa (P(0.6) a / e0), a density change of order 1e-4.
 #[test]
-#[ignore = "the bed does not come to rest within the cap (see doc comment)"]
-fn small_bed_settles_to_the_laws_packing() {
+fn small_bed_settles_at_its_initial_packing() {
     let dir = tmp("settle");
     let text = SLIT
         .replace("gate = true", "gate = false")
         .replace(
             "[[stages]]\nname = \"discharge\"\nopen = [\"slit\"]\nduration = \"60 ms\"",
-            "[[stages]]\nname = \"settle\"\nsettle_speed = \"100 um/s\"\nduration = \"0.5 s\"",
+            "[[stages]]\nname = \"settle\"\nsettle_speed = \"100 um/s\"\nsettle_hold = \"5 ms\"\nduration = \"0.5 s\"",
         )
         .replace("width = \"6 mm\"", "width = \"6 mm\"\n");
     // A closed floor: no slit gap, so give the slit floor a gate kept closed.
@@ -241,6 +238,6 @@ fn small_bed_settles_to_the_laws_packing() {
         .map(f)
         .collect();
     let packing = rho.iter().sum::<f64>() / rho.len() as f64 / 2500.0;
-    assert!((packing / 0.55 - 1.0).abs() < 0.01, "packing {packing}");
+    assert!((packing / 0.60 - 1.0).abs() < 0.005, "packing {packing}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -418,6 +418,9 @@ impl YuuUmekage {
         } else if x < v.strain[0] {
             x = v.strain[0];
         }
+        if let StrainSign::CompressionPositive = self.options.strain_sign {
+            es = -es;
+        }
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
         let da: [f64; 6] = std::array::from_fn(|k| self.a[k].deriv(x).abs());
         let fa = (self.f(rho) * self.alpha).abs();

@@ -534,6 +534,9 @@ struct RunState {
     stage_t0: f64,
     /// A settle stage ends only after its IPs have moved faster than the threshold once.
     armed: bool,
+    /// Since when every IP has been slower than the settle threshold (for `settle_hold`).
+    #[serde(default)]
+    calm_since: Option<f64>,
     t_open: Option<f64>,
     /// (t, discharged mass) samples, and (t, mass in domain).
     discharge: Vec<(f64, f64)>,
@@ -815,6 +818,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 stage_started: false,
                 stage_t0: t_start,
                 armed: false,
+                calm_since: None,
                 t_open: None,
                 discharge: vec![],
                 next_sample: t_start,
@@ -907,6 +911,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             rs.stage_t0 = solver.time();
             rs.stage_started = true;
             rs.armed = false;
+            rs.calm_since = None;
         }
         let mut t_stop = f64::INFINITY;
         if let Some(d) = stg.duration {
@@ -916,6 +921,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             t_stop = t_stop.min(te.si);
         }
         let settle = stg.settle_speed.map(|v| v.si);
+        let hold = stg.settle_hold.map_or(0.0, |t| t.si);
         loop {
             let t = solver.time();
             // Bookkeeping at the current state (also at the stage's first state).
@@ -968,8 +974,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 let v = vmax(&solver);
                 if v > vs {
                     rs.armed = true;
+                    rs.calm_since = None;
                 } else if rs.armed {
-                    break;
+                    let since = *rs.calm_since.get_or_insert(t);
+                    if t - since >= hold - 1e-12 {
+                        break;
+                    }
                 }
             }
             if solver.particles().is_empty() {
@@ -1135,18 +1145,23 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             Err(e) => summary["discharge"]["rate_error"] = json!(e.to_string()),
         }
         // Repose angles of the heaps in the final state.
+        // The surface of the material at rest: IPs still falling or sliding (the stream, a
+        // heap still being fed) are left out, so a stray IP does not define a column's top.
+        // Columns one lattice spacing wide: a coarse flank keeps enough points to fit.
         let p = solver.particles();
-        let bin_w = 2.0 * h0;
-        let hop: Vec<(f64, f64)> =
-            p.x.iter()
-                .filter(|x| x.z >= *zf)
-                .map(|x| (x.x, x.z))
-                .collect();
-        let bin: Vec<(f64, f64)> =
-            p.x.iter()
-                .filter(|x| x.z < *zf)
-                .map(|x| (x.x, x.z))
-                .collect();
+        let bin_w = h0;
+        let v_rest = REST_SPEED_FACTOR * (9.81 * h0).sqrt();
+        let resting = |k: &usize| p.v[*k].norm() < v_rest;
+        let hop: Vec<(f64, f64)> = (0..p.len())
+            .filter(resting)
+            .filter(|&k| p.x[k].z >= *zf)
+            .map(|k| (p.x[k].x, p.x[k].z))
+            .collect();
+        let bin: Vec<(f64, f64)> = (0..p.len())
+            .filter(resting)
+            .filter(|&k| p.x[k].z < *zf)
+            .map(|k| (p.x[k].x, p.x[k].z))
+            .collect();
         let dom_x = (scene.domain.min[0].si, scene.domain.max[0].si);
         let s_hop = measure::free_surface(&hop, *x_min, *x_max, bin_w);
         let s_bin = measure::free_surface(&bin, dom_x.0, dom_x.1, bin_w);
@@ -1361,6 +1376,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     write_json(&out.join("summary.json"), &summary)?;
     Ok(summary)
 }
+
+/// IPs slower than this factor times sqrt(g h0) count as at rest for the free surface of a
+/// heap (0.2: 0.044 m/s at h0 = 5 mm, 0.026 m/s at 1.67 mm).
+const REST_SPEED_FACTOR: f64 = 0.2;
 
 fn rho_of_pour(scene: &Scene, name: &str) -> f64 {
     match scene.sources.get(name) {

@@ -339,6 +339,11 @@ pub struct Stage {
     /// Settle: end when every IP is slower than this speed (100 um/s in the paper).
     #[serde(default)]
     pub settle_speed: Option<Speed>,
+    /// Settle: every IP must stay slower than `settle_speed` for this long (default 0: the
+    /// first instant they all are, the paper's rule; a bed ringing after a compression wave
+    /// passes through that instant at a turning point of its oscillation).
+    #[serde(default)]
+    pub settle_hold: Option<Time>,
     /// End at this duration of the stage (a cap on a settle stage).
     #[serde(default)]
     pub duration: Option<Time>,

@@ -227,6 +227,12 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 "needs an end: settle_speed (with duration as a cap), duration or t_end".into(),
             ));
         }
+        if st.settle_hold.is_some() && st.settle_speed.is_none() {
+            return Err(bad(
+                &format!("{key}.settle_hold"),
+                "needs settle_speed in the same stage".into(),
+            ));
+        }
         if let Some(t) = st.damping_time {
             if !(t.si > 0.0 && t.si.is_finite()) {
                 return Err(bad(
