@@ -348,7 +348,10 @@ fn wave_speed_bounds_the_longitudinal_modulus_of_the_shipped_law() {
             }
         }
     }
-    assert!(worst_ratio > 1.0 / 3.0, "bound too loose: best ratio {worst_ratio}");
+    assert!(
+        worst_ratio > 1.0 / 3.0,
+        "bound too loose: best ratio {worst_ratio}"
+    );
 }
 
 /// With `reflection_symmetric` coupling, mirroring an axis (x -> -x flips E_xy and E_xz)

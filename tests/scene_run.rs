@@ -1,4 +1,5 @@
-//! `grainsph run` end to end on small scenes: every shipped example runs, a bed settles, a slit
+//! `grainsph run` end to end on small scenes with the shipped law (calibration/glass-200um.json):
+//! every shipped example runs, a bed settles, a slit
 //! discharge conserves mass at a steady rate, and a resumed run equals the uninterrupted one.
 
 use grainsph::scene::run::{run, RunOptions};
@@ -10,7 +11,7 @@ fn root() -> PathBuf {
 }
 
 fn law() -> PathBuf {
-    root().join("calibration/handwritten-glass.json")
+    root().join("calibration/glass-200um.json")
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -199,7 +200,7 @@ fn resumed_run_equals_uninterrupted() {
 /// A small 2D bed on a floor settles: the stage ends because every IP stays slower than
 /// 100 um/s for 5 ms (not at its cap), and the settled packing is the initial 0.60 within
 /// 0.5 %. Why the initial one: the law carries no stress at E = 0, so the lattice is an
-/// equilibrium whatever its density (above rho_0 = 0.55 rho_p here); gravity only adds the
+/// equilibrium whatever its density (above rho_0 = 0.589 rho_p of the shipped law); gravity adds the
 /// strain that carries the overburden, rho g H ~ 150 Pa against a small-strain modulus of the
 /// order of MPa (P(0.6) a / e0), a density change of order 1e-4.
 #[test]

@@ -15,7 +15,9 @@ pub mod yuu_umekage;
 pub use family::{Coef, Family};
 pub use file::{LawFile, LawFileError};
 pub use state::{StateEquation, StateForm};
-pub use yuu_umekage::{LawOptions, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage};
+pub use yuu_umekage::{
+    LawOptions, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage,
+};
 
 /// How often an evaluation left the law's validity ranges and was clamped. Counted per
 /// evaluation so the solver can report the fraction of clamped evaluations.
@@ -63,6 +65,14 @@ pub trait ConstitutiveLaw: Send + Sync {
     fn wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         let _ = e;
         self.sound_speed(rho_b)
+    }
+    /// Bring a stored strain back to the largest magnitude the law was fitted on, keeping its
+    /// direction; true if it was changed. The default keeps every strain. (Beyond the fitted
+    /// range the law evaluates at the range's end anyway, so a larger stored strain changes no
+    /// stress; it only grows without bound in a steadily sheared, never loosened region.)
+    fn cap_strain(&self, e: &mut Matrix3<f64>) -> bool {
+        let _ = e;
+        false
     }
     /// Density below which the material carries no strain memory (reset rule), kg/m^3.
     fn rho_0(&self) -> f64;

@@ -103,6 +103,21 @@ pub enum ShearCoupling {
     ReflectionSymmetric,
 }
 
+/// The factor in front of tau in the shear rows (Eqs. 18-20).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearRows {
+    /// As printed: S_xy = f(rho) tau [A4 E'_xy + ...]. With f the state equation's shape
+    /// (zero at rho_0) the shear stress grows like P^2 and the ratio S_xy / tau like f: the
+    /// material loses its friction as the pressure falls (a 15 mm pile, ~200 Pa, has f ~ 0.003).
+    #[default]
+    FTau,
+    /// S_xy = tau [A4 E'_xy + ...]: the shear rows are proportional to the pressure level tau
+    /// alone, A4..A6 dimensionless in either units option, and the mobilised friction S_xy / tau
+    /// a function of the strain only, as in the DEM shear runs (28-30 deg at 9-110 kPa).
+    Tau,
+}
+
 /// Smoothing strain of the sign in [`ShearCoupling::ReflectionSymmetric`].
 pub const SIGN_SMOOTHING: f64 = 1e-3;
 
@@ -121,6 +136,9 @@ pub struct LawOptions {
     /// Sign convention of the cross-coupling terms (absent in older law files: `signed`).
     #[serde(default)]
     pub shear_coupling: ShearCoupling,
+    /// Factor of tau in the shear rows (absent in older law files: `f_tau`, as printed).
+    #[serde(default)]
+    pub shear_rows: ShearRows,
 }
 
 /// Ranges the law was fitted on; evaluation outside them clamps and counts.
@@ -219,6 +237,15 @@ impl YuuUmekage {
         }
     }
 
+    /// The factor of tau in the shear rows at density `rho` (f(rho), or 1: [`ShearRows`]).
+    #[inline]
+    pub fn shear_factor(&self, rho: f64) -> f64 {
+        match self.options.shear_rows {
+            ShearRows::FTau => self.f(rho),
+            ShearRows::Tau => 1.0,
+        }
+    }
+
     /// |E| in the chosen norm.
     #[inline]
     pub fn strain_norm(&self, e: &Matrix3<f64>) -> f64 {
@@ -276,7 +303,7 @@ impl YuuUmekage {
         let syy = fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * c3[1]);
         let szz = fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * c3[2]);
         let tau = (sxx + syy + szz).abs() / 2.0;
-        let ft = f * tau;
+        let ft = self.shear_factor(rho) * tau;
         let sxy = ft * (a[3] * ee(0, 1) + a[4] * c5[0] + a[5] * c6[0]);
         let syz = ft * (a[3] * ee(1, 2) + a[4] * c5[1] + a[5] * c6[1]);
         let szx = ft * (a[3] * ee(2, 0) + a[4] * c5[2] + a[5] * c6[2]);
@@ -382,25 +409,27 @@ impl YuuUmekage {
             }
         }
         let rate_per_tau = rd1 * self.b1 + rd2 * self.b2;
-        let s_static = sym(n, std::array::from_fn(|i| f * tau * br[i]));
+        let fs = self.shear_factor(rho);
+        let s_static = sym(n, std::array::from_fn(|i| fs * tau * br[i]));
         let stress = s_static + rate_per_tau * tau;
         let mut ds = [Matrix3::zeros(); 6];
         for k in 0..3 {
             let dn: [f64; 3] = std::array::from_fn(|i| fa * nb[k][i]);
             let dtau = sgn * (dn[0] + dn[1] + dn[2]) / 2.0;
-            ds[k] = sym(dn, std::array::from_fn(|i| f * dtau * br[i])) + rate_per_tau * dtau;
+            ds[k] = sym(dn, std::array::from_fn(|i| fs * dtau * br[i])) + rate_per_tau * dtau;
         }
         for k in 3..6 {
-            ds[k] = sym([0.0; 3], std::array::from_fn(|i| f * tau * sb[k - 3][i]));
+            ds[k] = sym([0.0; 3], std::array::from_fn(|i| fs * tau * sb[k - 3][i]));
         }
         (stress, ds, rd1 * tau, rd2 * tau, x)
     }
 
     /// Tangent wave speed at strain `e` and density `rho_b`, m/s (see
     /// `ConstitutiveLaw::wave_speed`). With x = |E| and g_k = |A_k(x)| + x |A_k'(x)|:
-    /// longitudinal modulus M = |f alpha| (|A1| + x (|A1'| + 2 |A2'| + 2 |A3'|))
-    /// + rho s^2 b (the direct strain stiffness of a normal row along a principal direction,
-    /// plus the state equation's stiffness times the bracket b = max_i |n_i| / (f alpha));
+    /// longitudinal modulus M = |f alpha| (|A1| + 2 |A2| + 2 |A3| + x (|A1'| + 2 |A2'| + 2 |A3'|))
+    /// + rho s^2 b (a row sum of the normal rows' strain stiffness, which bounds both a plane
+    /// wave along a principal direction (A1) and the volumetric mode (A1 + 2 A2), plus the state
+    /// equation's stiffness times the bracket b = max_i |n_i| / (f alpha));
     /// shear modulus G = |f| (tau (g4 + g5 + g6) + |d tau / d E| (|A4| + |A5| + |A6|) x).
     /// The speed is sqrt(max(M, G) / rho), and never below the state equation's sound speed.
     /// With the pole family a/(x + e0) the small-strain modulus is P a / e0: for the shipped
@@ -433,11 +462,13 @@ impl YuuUmekage {
         let b = n.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let tau = fa * (n[0] + n[1] + n[2]).abs() / 2.0;
         let dn = x * (da[0] + 2.0 * da[1] + 2.0 * da[2]);
-        let m_long = fa * (a[0].abs() + dn) + rho * cs * cs * b;
+        // Row sum of the normal block (Gershgorin): bounds its volumetric mode A1 + 2 A2 too.
+        let m_long =
+            fa * (a[0].abs() + 2.0 * a[1].abs() + 2.0 * a[2].abs() + dn) + rho * cs * cs * b;
         let g_sum: f64 = (3..6).map(|k| a[k].abs() + x * da[k]).sum();
         let a_sum: f64 = (3..6).map(|k| a[k].abs()).sum();
         let dtau = 1.5 * fa * (2.0 * a[2].abs() + dn);
-        let g = self.f(rho).abs() * (tau * g_sum + dtau * a_sum * x);
+        let g = self.shear_factor(rho).abs() * (tau * g_sum + dtau * a_sum * x);
         let c2 = m_long.max(g) / rho.max(1e-300);
         c2.sqrt().max(cs)
     }
@@ -557,6 +588,19 @@ impl ConstitutiveLaw for YuuUmekage {
     }
     fn wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         self.tangent_wave_speed(e, rho_b)
+    }
+    fn cap_strain(&self, e: &mut Matrix3<f64>) -> bool {
+        let top = self.validity.strain[1];
+        if !top.is_finite() {
+            return false;
+        }
+        let x = self.strain_norm(e);
+        if x > top {
+            *e *= top / x;
+            true
+        } else {
+            false
+        }
     }
     fn rho_0(&self) -> f64 {
         self.state.rho_0

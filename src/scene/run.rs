@@ -1092,6 +1092,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             "status": law_status,
             "clamps": diag.eval.law,
             "density_clamps": diag.density_clamps,
+            "strain_caps": diag.strain_caps,
         },
         "provenance": {
             "scene": scene_path.display().to_string(),

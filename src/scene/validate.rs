@@ -89,7 +89,13 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
         }
     }
     let tol = 1e-9;
-    let inside = |b: &Aabb| (0..3).all(|k| b.0[k] >= dom.0[k] - tol && b.1[k] <= dom.1[k] + tol);
+    // In 2D (x-z plane strain) the y extent of a part means nothing: check x and z only.
+    let two_d = s.domain.dimension == Dimensionality::TwoD;
+    let inside = |b: &Aabb| {
+        (0..3)
+            .filter(|&k| !(two_d && k == 1))
+            .all(|k| b.0[k] >= dom.0[k] - tol && b.1[k] <= dom.1[k] + tol)
+    };
     for (name, p) in &s.geometry {
         let key = format!("geometry.{name}");
         let pb = part_box(p, &dom);

@@ -19,7 +19,7 @@ use super::integrate::OdeSystem;
 use super::kernel::{invert_moment, CubicSpline, Dim};
 use super::neighbours::{NeighbourList, NOT_OWNER};
 use super::particles::Particles;
-use super::solver::{DensityMode, RateStress, Settings, Tension};
+use super::solver::{DensityMode, RateStress, Settings, StrainMemory, Tension};
 use super::SphError;
 use crate::law::{ClampCounts, ConstitutiveLaw};
 
@@ -102,6 +102,10 @@ pub struct EvalCounters {
     pub law: ClampCounts,
     /// Particle evaluations whose density was clamped below rho_max for the law.
     pub density_clamped: u64,
+    /// Projections that brought a stored strain back to the law's fitted range
+    /// (`Settings::strain_memory = StrainMemory::CapAtFittedRange`).
+    #[serde(default)]
+    pub strain_capped: u64,
     /// Particles without any neighbour in the last evaluation (moving ballistically).
     pub ballistic_last: u64,
     /// Stick and slip friction events.
@@ -980,26 +984,43 @@ impl<L: ConstitutiveLaw> OdeSystem<Particles> for Sph<L> {
     fn project(&mut self, _t: f64, y: &mut Particles) {
         let cap = self.rho_cap();
         let rho0 = self.law.rho_0();
-        let clamped: u64 = y
+        let law = &self.law;
+        let cap_e = self.s.strain_memory == StrainMemory::CapAtFittedRange;
+        let floor = DENSITY_FLOOR * rho0;
+        let (clamped, capped): (u64, u64) = y
             .rho
             .par_iter_mut()
             .zip(y.e.par_iter_mut())
             .map(|(r, e)| {
-                let mut c = 0;
+                let mut c = (0, 0);
                 if *r > cap {
                     *r = cap;
-                    c = 1;
+                    c.0 = 1;
+                } else if *r < floor {
+                    // Eq. 11 is linear in the relative velocity, so an IP torn fast from its
+                    // neighbours (a grain thrown off a plate's edge) can integrate to a negative
+                    // density. Below rho_0 the law is stress-free: only h = (m0/rho)^(1/3)
+                    // depends on the value, so a floor keeps h finite and changes no stress.
+                    *r = floor;
+                    c.0 = 1;
                 }
                 // Reset rule (PHYSICS.md section 4): loose material keeps no strain memory.
                 if *r <= rho0 {
                     *e = Matrix3::zeros();
+                } else if cap_e && law.cap_strain(e) {
+                    c.1 = 1;
                 }
                 c
             })
-            .sum();
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         self.counters.density_clamped += clamped;
+        self.counters.strain_capped += capped;
     }
 }
+
+/// Lowest density an IP keeps, as a fraction of the law's rho_0 (packing ~0.3 for glass beads;
+/// h at most 2^(1/3) times h at rho_0). Counted with the density clamps.
+pub const DENSITY_FLOOR: f64 = 0.5;
 
 /// Is the symmetric stress positive semi-definite (no tensile principal value, compression
 /// positive)? Sylvester's criterion on all principal minors: cheap, so the eigen-decomposition

@@ -32,7 +32,7 @@ pub use kernel::{CubicSpline, Dim};
 pub use particles::Particles;
 pub use solver::{
     Checkpoint, DensityMode, Diagnostics, DtMode, DtPolicy, RateStress, Settings, Solver, StepInfo,
-    Tension,
+    StrainMemory, Tension,
 };
 pub use watchdog::{Diagnosis, Quantity, WatchdogSettings};
 

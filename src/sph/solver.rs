@@ -64,6 +64,21 @@ pub enum DtMode {
     Fixed(f64),
 }
 
+/// What the solver keeps of a strain that grows beyond the law's fitted range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrainMemory {
+    /// Scale the stored strain back to the top of the fitted |E| range after every step
+    /// (direction kept): the law gives the same stress there (it clamps its argument), and a
+    /// region that is sheared without ever loosening below rho_0 (a heap's toe sliding on a
+    /// plate, a shear band) keeps a bounded memory, as a granular material at its critical
+    /// state does, instead of an Almansi strain that grows like the shear squared.
+    #[default]
+    CapAtFittedRange,
+    /// Keep the transported strain as it is (the watchdog stops runaway growth).
+    Unbounded,
+}
+
 /// What to do with a fixed dt above the stability limit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -112,6 +127,8 @@ pub struct Settings {
     pub gravity: Vector3<f64>,
     /// Linear velocity damping, 1/s (non-physical; 0 except to prepare settled states).
     pub damping: f64,
+    /// Strain memory beyond the law's fitted range.
+    pub strain_memory: StrainMemory,
     /// Verlet skin as a fraction of the interaction range 2h at the start.
     pub skin_fraction: f64,
     /// Correct velocity gradients with the inverse moment matrix (exact for linear fields).
@@ -146,6 +163,7 @@ impl Default for Settings {
             beta: 0.0,
             gravity: Vector3::new(0.0, 0.0, -9.81),
             damping: 0.0,
+            strain_memory: StrainMemory::CapAtFittedRange,
             skin_fraction: 0.08,
             gradient_correction: true,
             rate_stress: RateStress::Lagged,
@@ -237,6 +255,9 @@ pub struct Diagnostics {
     pub rebuilds: u64,
     /// Particle-steps whose density was clamped below rho_max.
     pub density_clamps: u64,
+    /// Projections that capped a stored strain at the law's fitted range (cumulative).
+    #[serde(default)]
+    pub strain_caps: u64,
     /// Wall crossings repaired by reflection.
     pub penetrations: u64,
     /// Steps whose fixed dt was reduced to the limit.
@@ -570,6 +591,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
         self.stepper
             .step(&mut self.sph, self.time, info.dt, &mut self.state)?;
         self.diag.density_clamps += self.sph.counters.density_clamped - dc0;
+        self.diag.strain_caps = self.sph.counters.strain_capped;
         self.time += info.dt;
         self.step += 1;
         self.repair_penetrations();
