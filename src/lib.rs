@@ -14,6 +14,7 @@ pub mod plot;
 pub mod samples;
 pub mod scene;
 pub mod sph;
+pub mod sweep;
 
 /// Code version recorded in every output (crate version plus git commit when built from a
 /// checkout).

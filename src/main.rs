@@ -48,6 +48,56 @@ enum Cmd {
         #[arg(long, value_delimiter = ',', default_value = "10000,100000")]
         sizes: Vec<usize>,
     },
+    /// Run the Cartesian product of scene variants: table, Pareto plot, convergence orders.
+    Sweep {
+        /// Scene file (TOML).
+        scene: std::path::PathBuf,
+        /// KEY=V1,V2,... (repeatable; `none` leaves the key as in the scene).
+        #[arg(long, required = true)]
+        vary: Vec<String>,
+        /// Law file replacing the scene's grains.law.
+        #[arg(long)]
+        law: Option<std::path::PathBuf>,
+        /// Output folder (one subfolder per variant).
+        #[arg(short, long, default_value = "out/sweep")]
+        out: std::path::PathBuf,
+        /// Variants run at once (threads split between them).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// key=value override applied to every variant (repeatable).
+        #[arg(long)]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Let every variant draw its figures.
+        #[arg(long)]
+        variant_figures: bool,
+        /// Reuse variants whose summary.json matches (re-tabulate without re-running).
+        #[arg(long)]
+        reuse: bool,
+    },
+    /// Stability map over extreme settings on a small 2D block (table and PNG grid).
+    Stability {
+        /// Base scene.
+        #[arg(long, default_value = "examples/stability/block.toml")]
+        scene: std::path::PathBuf,
+        /// Law file replacing the scene's grains.law.
+        #[arg(long)]
+        law: Option<std::path::PathBuf>,
+        /// Output folder.
+        #[arg(short, long, default_value = "out/stability")]
+        out: std::path::PathBuf,
+        /// Simulated time per cell, s.
+        #[arg(long, default_value_t = 0.02)]
+        duration: f64,
+        /// Only these studies (packing, impact, resolution, courant, "fixed dt", "shear strain").
+        #[arg(long)]
+        rows: Vec<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Run a scene file (hopper, pile, ...): outputs, measurements and summary.json in OUTDIR.
     Run {
         /// Scene file (TOML); optional with --resume (the checkpoint names it).
@@ -149,6 +199,52 @@ fn main() {
                 .map(|s| println!("{}", grainsph::scene::run::report(&s)))
                 .map_err(Into::into)
         }
+        Cmd::Sweep {
+            scene,
+            vary,
+            law,
+            out,
+            jobs,
+            set,
+            quiet,
+            variant_figures,
+            reuse,
+        } => vary
+            .iter()
+            .map(|v| grainsph::sweep::parse_vary(v))
+            .collect::<Result<Vec<_>, _>>()
+            .and_then(|vary| {
+                grainsph::sweep::sweep(&grainsph::sweep::SweepOptions {
+                    scene,
+                    law,
+                    vary,
+                    set,
+                    out,
+                    jobs,
+                    quiet,
+                    variant_figures,
+                    reuse,
+                })
+            })
+            .map(|s| println!("{}", grainsph::sweep::report(&s)))
+            .map_err(Into::into),
+        Cmd::Stability {
+            scene,
+            law,
+            out,
+            duration,
+            rows,
+            quiet,
+        } => grainsph::sweep::stability::stability(&grainsph::sweep::stability::StabilityOptions {
+            scene,
+            law,
+            out,
+            duration,
+            rows,
+            quiet,
+        })
+        .map(|s| println!("{}", grainsph::sweep::stability::report(&s)))
+        .map_err(Into::into),
         Cmd::Bench {
             json,
             particles,

@@ -3,6 +3,7 @@
 //! whole before step 0.
 
 pub mod build;
+pub mod presets;
 pub mod run;
 pub mod schema;
 pub mod units;
@@ -101,13 +102,19 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError
 pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
     // First pass on the raw text, so errors in the file carry its line and column.
     let scene: Scene = toml::from_str(text).map_err(|e| parse_err(path, text, e))?;
-    let scene = if overrides.is_empty() {
+    let preset_given = scene.solver.preset.is_some()
+        || overrides
+            .iter()
+            .any(|o| o.trim_start().starts_with("solver.preset"));
+    let scene = if overrides.is_empty() && !preset_given {
         scene
     } else {
         let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_err(path, text, e))?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
+        // A preset fills only the keys that neither the file nor a --set gave.
+        presets::apply(&mut table, path)?;
         let key = overrides.join(" ");
         toml::Value::Table(table)
             .try_into::<Scene>()

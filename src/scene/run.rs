@@ -53,6 +53,15 @@ pub enum RunError {
         /// What is wrong.
         msg: String,
     },
+    /// The watchdog stopped the solver; the last good state was saved (as a run checkpoint,
+    /// the same format as `checkpoint.json`) and a `summary.json` with the diagnosis written.
+    #[error("solver stopped: {diagnosis}; last good state saved in {}", checkpoint.display())]
+    Unstable {
+        /// The watchdog's diagnosis.
+        diagnosis: Box<crate::sph::Diagnosis>,
+        /// `OUTDIR/failure-checkpoint.json`.
+        checkpoint: PathBuf,
+    },
     /// The scene asks for something the runner does not implement.
     #[error("{key}: {msg}")]
     Unsupported {
@@ -133,12 +142,6 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         return Err(RunError::Unsupported {
             key: "physics.air".into(),
             msg: "air coupling is not implemented yet; run with physics.air = false".into(),
-        });
-    }
-    if let Some(p) = &s.solver.preset {
-        return Err(RunError::Unsupported {
-            key: "solver.preset".into(),
-            msg: format!("preset '{p}' is not implemented; give the solver keys explicitly"),
         });
     }
     let law = build_law(&loaded)?;
@@ -687,6 +690,42 @@ fn slit_of(s: &Scene) -> Option<(String, f64, f64, f64, f64, f64)> {
     })
 }
 
+/// A solver error inside the stage loop: a watchdog stop saves its last good state as
+/// `OUT/failure-checkpoint.json` (a run checkpoint: the runner's state with the solver's
+/// checkpoint of the start of the failing step) and a `summary.json` with the diagnosis;
+/// other errors pass through.
+fn save_failure(out: &Path, rs: &RunState, scene: &str, e: SphError) -> RunError {
+    let SphError::Unstable {
+        diagnosis,
+        checkpoint,
+    } = e
+    else {
+        return e.into();
+    };
+    let path = out.join("failure-checkpoint.json");
+    let mut st = rs.clone();
+    st.solver = *checkpoint;
+    if let Err(w) = write_json(&path, &st) {
+        return w;
+    }
+    let summary = json!({
+        "scene": scene,
+        "failure": {
+            "diagnosis": &*diagnosis,
+            "message": diagnosis.to_string(),
+            "checkpoint": path.display().to_string(),
+        },
+        "provenance": {"overrides": rs.overrides, "code_version": crate::code_version()},
+    });
+    if let Err(w) = write_json(&out.join("summary.json"), &summary) {
+        return w;
+    }
+    RunError::Unstable {
+        diagnosis,
+        checkpoint: path,
+    }
+}
+
 fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<(), RunError> {
     let text = serde_json::to_string_pretty(v).map_err(|e| RunError::Checkpoint {
         path: path.to_path_buf(),
@@ -974,10 +1013,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 break;
             }
             // One step, landing exactly on the stage end.
-            if t_stop.is_finite() && t + solver.dt_limit() >= t_stop {
-                solver.run_until(t_stop)?;
+            let stepped = if t_stop.is_finite() && t + solver.dt_limit() >= t_stop {
+                solver.run_until(t_stop)
             } else {
-                solver.step()?;
+                solver.step().map(|_| ())
+            };
+            if let Err(e) = stepped {
+                bar.finish_and_clear();
+                return Err(save_failure(out, &rs, &scene.name, e));
             }
             rs.particle_steps += solver.particles().len() as f64;
             let t = solver.time();

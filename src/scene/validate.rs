@@ -213,6 +213,14 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             format!("must be in [1.5, 4], got {}", s.solver.support_factor),
         ));
     }
+    if let Some(p) = &s.solver.preset {
+        if !super::presets::NAMES.contains(&p.as_str()) {
+            return Err(bad(
+                "solver.preset",
+                format!("unknown preset '{p}': known {}", super::presets::NAMES.join(", ")),
+            ));
+        }
+    }
     if s.stages.is_empty() {
         return Err(bad("stages", "at least one stage is needed".into()));
     }
