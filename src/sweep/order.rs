@@ -21,7 +21,7 @@ pub struct ThreeLevel {
     pub p: f64,
     /// The differences e_cm and e_mf have the same sign (monotone convergence).
     pub monotone: bool,
-    /// Richardson extrapolated value f_f + e_mf / (r_mf^p - 1) (None when p <= 0).
+    /// Richardson extrapolated value f_f - e_mf / (r_mf^p - 1) (None when p <= 0).
     pub extrapolated: Option<f64>,
 }
 
@@ -61,7 +61,7 @@ pub fn three_level(levels: [(f64, f64); 3]) -> Option<ThreeLevel> {
             return None;
         }
     }
-    let extrapolated = (p > 0.0).then(|| ff + e_mf / (r_mf.powf(p) - 1.0));
+    let extrapolated = (p > 0.0).then(|| ff - e_mf / (r_mf.powf(p) - 1.0));
     Some(ThreeLevel {
         p,
         monotone: s > 0.0,

@@ -150,6 +150,9 @@ pub struct StabilityOptions {
 /// Volumetric elastic energy per unit mass u(rho) = integral of P/r^2 from rho_0, J/kg, by
 /// the trapezoid rule on a table (256 intervals to rho).
 fn elastic_energy(law: &YuuUmekage, rho: f64) -> f64 {
+    // The solver evaluates the law at most at its density clamp (0.995 rho_max by default):
+    // beyond it the pressure does no further work.
+    let rho = rho.min(law.rho_max() * (1.0 - crate::sph::Settings::default().rho_max_margin));
     let r0 = law.rho_0();
     if rho <= r0 {
         return 0.0;
