@@ -57,11 +57,7 @@ fn runner_saves_the_failure_checkpoint_with_the_diagnosis() {
     let dir = tmp("runner");
     let law = root().join("calibration/glass-200um.json");
     let scene = dir.join("fall.toml");
-    std::fs::write(
-        &scene,
-        FREE_FALL.replace("LAW", &law.display().to_string()),
-    )
-    .unwrap();
+    std::fs::write(&scene, FREE_FALL.replace("LAW", &law.display().to_string())).unwrap();
     let out = dir.join("out");
     let res = run(&RunOptions {
         scene: Some(scene),
@@ -96,8 +92,7 @@ fn runner_saves_the_failure_checkpoint_with_the_diagnosis() {
     assert!(solver.state.v.iter().all(|v| v.norm() <= 100.0));
     assert_eq!(solver.state.len(), 50);
     let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(
         summary["failure"]["checkpoint"].as_str().unwrap(),
         checkpoint.display().to_string()
@@ -119,8 +114,14 @@ fn cell(row: &'static str, change: Change) -> CellSpec {
 #[test]
 fn a_fixed_dt_beyond_the_limit_is_diagnosed_with_a_checkpoint() {
     let dir = tmp("dt");
-    let r = run_cell(&block(), None, &cell("fixed dt", Change::DtFactor(20.0)), 0.02, &dir)
-        .unwrap();
+    let r = run_cell(
+        &block(),
+        None,
+        &cell("fixed dt", Change::DtFactor(20.0)),
+        0.02,
+        &dir,
+    )
+    .unwrap();
     assert_eq!(r.outcome, "unstable", "{}", r.diagnosis);
     assert!(
         r.diagnosis.contains("exceeds the stability limit") && r.diagnosis.contains("unchecked"),
@@ -143,8 +144,14 @@ fn a_fixed_dt_beyond_the_limit_is_diagnosed_with_a_checkpoint() {
 fn a_strain_beyond_the_watchdog_limit_is_diagnosed() {
     let dir = tmp("strain");
     // E_xz = E_zx = 12: |E| = 12 sqrt(2) = 17 > 10.
-    let r = run_cell(&block(), None, &cell("shear strain", Change::Shear(12.0)), 0.02, &dir)
-        .unwrap();
+    let r = run_cell(
+        &block(),
+        None,
+        &cell("shear strain", Change::Shear(12.0)),
+        0.02,
+        &dir,
+    )
+    .unwrap();
     assert_eq!(r.outcome, "unstable");
     assert_eq!(r.quantity.as_deref(), Some("Strain"));
     assert_eq!(r.steps, 1);
@@ -156,7 +163,14 @@ fn a_strain_beyond_the_watchdog_limit_is_diagnosed() {
 #[test]
 fn a_courant_number_above_one_is_refused() {
     let dir = tmp("courant");
-    let r = run_cell(&block(), None, &cell("courant", Change::Courant(1.5)), 0.02, &dir).unwrap();
+    let r = run_cell(
+        &block(),
+        None,
+        &cell("courant", Change::Courant(1.5)),
+        0.02,
+        &dir,
+    )
+    .unwrap();
     assert_eq!(r.outcome, "refused");
     assert!(r.diagnosis.contains("courant"), "{}", r.diagnosis);
     assert_eq!(r.steps, 0);
@@ -168,7 +182,14 @@ fn a_courant_number_above_one_is_refused() {
 #[test]
 fn the_base_block_completes_with_bounded_errors() {
     let dir = tmp("base");
-    let r = run_cell(&block(), None, &cell("packing", Change::Packing(0.6)), 0.005, &dir).unwrap();
+    let r = run_cell(
+        &block(),
+        None,
+        &cell("packing", Change::Packing(0.6)),
+        0.005,
+        &dir,
+    )
+    .unwrap();
     assert_eq!(r.outcome, "ok", "{}", r.diagnosis);
     // Masses are m0 times counts: the balance is exact up to the round-off of the sum.
     assert!(r.mass_error.abs() < 1e-14, "{}", r.mass_error);

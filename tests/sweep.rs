@@ -45,7 +45,10 @@ fn the_product_has_one_variant_per_combination_with_distinct_names() {
     names.dedup();
     assert_eq!(names.len(), 12);
     // The first key varies slowest; `none` is no override; fixed overrides come first.
-    assert_eq!(vs[0].overrides, ["a.b=1", "resolution.h0=0.005", "solver.courant=0.1"]);
+    assert_eq!(
+        vs[0].overrides,
+        ["a.b=1", "resolution.h0=0.005", "solver.courant=0.1"]
+    );
     assert_eq!(vs[1].overrides.last().unwrap(), "solver.dt_fixed=2e-6");
     assert_eq!(vs[11].name, "h0-0.0033_courant-0.3_dt_fixed-2e-6");
 }
@@ -163,10 +166,12 @@ fn a_small_sweep_tabulates_fails_gracefully_and_does_not_depend_on_jobs() {
         assert_eq!(x["status"], y["status"]);
         assert_eq!(x["metrics"]["steps"], y["metrics"]["steps"]);
         assert_eq!(x["metrics"]["discharged_kg"], y["metrics"]["discharged_kg"]);
-        assert_eq!(x["metrics"]["discharge_curve"], y["metrics"]["discharge_curve"]);
+        assert_eq!(
+            x["metrics"]["discharge_curve"],
+            y["metrics"]["discharge_curve"]
+        );
     }
-    let failed: Vec<&serde_json::Value> =
-        ra.iter().filter(|r| r["status"] == "unstable").collect();
+    let failed: Vec<&serde_json::Value> = ra.iter().filter(|r| r["status"] == "unstable").collect();
     assert_eq!(failed.len(), 2, "{ra:?}");
     for r in &failed {
         assert!(!r["diagnosis"].as_str().unwrap().is_empty());
@@ -209,7 +214,11 @@ fn presets_apply_below_the_explicit_keys() {
     let t = hopper_with("preset = \"publication\"\ncourant = 0.1\n", "");
     assert_eq!(load(&t, &[]).unwrap().scene.solver.courant, 0.1);
     assert_eq!(
-        load(&t, &["solver.courant=0.25"]).unwrap().scene.solver.courant,
+        load(&t, &["solver.courant=0.25"])
+            .unwrap()
+            .scene
+            .solver
+            .courant,
         0.25
     );
     // An explicit ip_count keeps the preset's h0 out.

@@ -217,7 +217,10 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
         if !super::presets::NAMES.contains(&p.as_str()) {
             return Err(bad(
                 "solver.preset",
-                format!("unknown preset '{p}': known {}", super::presets::NAMES.join(", ")),
+                format!(
+                    "unknown preset '{p}': known {}",
+                    super::presets::NAMES.join(", ")
+                ),
             ));
         }
     }

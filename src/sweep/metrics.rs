@@ -57,8 +57,7 @@ impl Metrics {
         let total = f(&m["initial"]).unwrap_or(0.0) + f(&m["poured"]).unwrap_or(0.0);
         let t_open = f(&s["gate_opened_at_s"]);
         let mut curve = vec![];
-        if let (Some(t0), Ok(text)) = (t_open, std::fs::read_to_string(dir.join("discharge.csv")))
-        {
+        if let (Some(t0), Ok(text)) = (t_open, std::fs::read_to_string(dir.join("discharge.csv"))) {
             let mut m_open = None;
             for line in text.lines().skip(1) {
                 let mut it = line.split(',').map(|x| x.trim().parse::<f64>());
@@ -360,13 +359,27 @@ pub fn csv_table(rows: &[Row], keys: &[String]) -> String {
         let m = r.metrics.clone().unwrap_or_default();
         let ok = r.metrics.is_some();
         let e = &r.errors;
-        let g = |x: f64| if ok { format!("{x:.6e}") } else { String::new() };
+        let g = |x: f64| {
+            if ok {
+                format!("{x:.6e}")
+            } else {
+                String::new()
+            }
+        };
         rec.extend([
             r.status.clone(),
             r.finest.to_string(),
             g(m.wall_s),
-            if ok { m.steps.to_string() } else { String::new() },
-            if ok { m.particles.to_string() } else { String::new() },
+            if ok {
+                m.steps.to_string()
+            } else {
+                String::new()
+            },
+            if ok {
+                m.particles.to_string()
+            } else {
+                String::new()
+            },
             g(m.particle_steps),
             g(m.mean_dt_s),
             g(m.h0_m),
@@ -397,9 +410,11 @@ pub fn csv_table(rows: &[Row], keys: &[String]) -> String {
 
 /// `sweep.md`: the main columns as a markdown table.
 pub fn md_table(rows: &[Row], keys: &[String]) -> String {
-    let hopper = rows
-        .iter()
-        .any(|r| r.metrics.as_ref().is_some_and(|m| m.discharged_kg.is_some()));
+    let hopper = rows.iter().any(|r| {
+        r.metrics
+            .as_ref()
+            .is_some_and(|m| m.discharged_kg.is_some())
+    });
     let mut s = String::from("| variant |");
     for k in keys {
         s += &format!(" {k} |");

@@ -245,7 +245,11 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         if let Some(s) = read_summary(&dir) {
             let same = s["provenance"]["overrides"]
                 .as_array()
-                .map(|a| a.iter().filter_map(|x| x.as_str()).eq(overrides.iter().map(|s| s.as_str())))
+                .map(|a| {
+                    a.iter()
+                        .filter_map(|x| x.as_str())
+                        .eq(overrides.iter().map(|s| s.as_str()))
+                })
                 .unwrap_or(false);
             if same && s.get("failure").is_none() && s.get("steps").is_some() {
                 row.metrics = Some(Metrics::from_summary(&s, &dir));
@@ -447,7 +451,9 @@ pub fn report(s: &Value) -> String {
     let mut r = std::fs::read_to_string(md).unwrap_or_default();
     r.push_str(&format!(
         "\nfinest: {}\nsweep.json, sweep.csv, sweep.md and figures in {}\n",
-        s["finest"].as_str().unwrap_or("none (every variant failed)"),
+        s["finest"]
+            .as_str()
+            .unwrap_or("none (every variant failed)"),
         Path::new(md)
             .parent()
             .map(|p| p.display().to_string())

@@ -33,8 +33,12 @@ pub fn loglog(
 ) -> Result<bool, PlotError> {
     ensure_font();
     let e = err(path);
-    let pos = |p: &&(f64, f64, String)| p.0 > 0.0 && p.1 > 0.0 && p.0.is_finite() && p.1.is_finite();
-    let all: Vec<&(f64, f64, String)> = series.iter().flat_map(|s| s.points.iter().filter(pos)).collect();
+    let pos =
+        |p: &&(f64, f64, String)| p.0 > 0.0 && p.1 > 0.0 && p.0.is_finite() && p.1.is_finite();
+    let all: Vec<&(f64, f64, String)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().filter(pos))
+        .collect();
     if all.is_empty() {
         return Ok(false);
     }
@@ -78,14 +82,19 @@ pub fn loglog(
                 .map_err(|x| e(&x))?;
         }
         chart
-            .draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), 4, color.filled())))
+            .draw_series(
+                pts.iter()
+                    .map(|p| Circle::new((p.0, p.1), 4, color.filled())),
+            )
             .map_err(|x| e(&x))?
             .label(s.label.clone())
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
         chart
-            .draw_series(pts.iter().filter(|p| !p.2.is_empty()).map(|p| {
-                Text::new(p.2.clone(), (p.0, p.1), ("sans-serif", 11).into_font())
-            }))
+            .draw_series(
+                pts.iter()
+                    .filter(|p| !p.2.is_empty())
+                    .map(|p| Text::new(p.2.clone(), (p.0, p.1), ("sans-serif", 11).into_font())),
+            )
             .map_err(|x| e(&x))?;
     }
     chart
@@ -116,7 +125,12 @@ pub fn pareto(path: &Path, rows: &[Row]) -> Result<bool, PlotError> {
         .filter(|r| !r.finest)
         .filter_map(|r| {
             let m = r.metrics.as_ref()?;
-            Some((m.particle_steps, r.errors.primary?, r.variant.name.clone(), integrator(r)))
+            Some((
+                m.particle_steps,
+                r.errors.primary?,
+                r.variant.name.clone(),
+                integrator(r),
+            ))
         })
         .collect();
     let name = rows
@@ -193,7 +207,11 @@ pub fn convergence(path: &Path, rows: &[Row], keys: &[String]) -> Result<bool, P
                 .collect();
             points.sort_by(|a, b| a.0.total_cmp(&b.0));
             LogSeries {
-                label: if g.is_empty() { "all".into() } else { g.clone() },
+                label: if g.is_empty() {
+                    "all".into()
+                } else {
+                    g.clone()
+                },
                 points,
                 line: true,
             }

@@ -63,9 +63,8 @@ pub struct CellSpec {
 /// The default map: six studies of five to seven cells.
 pub fn default_cells() -> Vec<CellSpec> {
     let mut c = vec![];
-    let mut add = |row: &'static str, label: String, change: Change| {
-        c.push(CellSpec { row, label, change })
-    };
+    let mut add =
+        |row: &'static str, label: String, change: Change| c.push(CellSpec { row, label, change });
     for p in [0.40, 0.50, 0.60, 0.65, 0.665, 0.70] {
         add("packing", format!("phi = {p}"), Change::Packing(p));
     }
@@ -295,11 +294,7 @@ pub fn run_cell(
     let e_ref = k0.abs() + mass0 * g.norm() * (z_hi - z_lo).max(st.h0) + u0.abs();
     let rho_max = solver.law().rho_max();
     let mut e_max = e0;
-    let mut rho_peak = solver
-        .particles()
-        .rho
-        .iter()
-        .fold(0.0f64, |a, &b| a.max(b));
+    let mut rho_peak = solver.particles().rho.iter().fold(0.0f64, |a, &b| a.max(b));
     let failure = loop {
         if solver.time() >= duration * (1.0 - 1e-12) {
             break None;
@@ -341,7 +336,9 @@ pub fn run_cell(
     match failure {
         None => {
             if r.outcome == "ok"
-                && (r.energy_gain > ENERGY_TOLERANCE || r.mass_escaped > 0.0 || r.mass_error.abs() > 1e-12)
+                && (r.energy_gain > ENERGY_TOLERANCE
+                    || r.mass_escaped > 0.0
+                    || r.mass_error.abs() > 1e-12)
             {
                 r.outcome = "unbounded".into();
             }
@@ -382,7 +379,13 @@ fn cell_dir(c: &CellSpec) -> String {
     let lab: String = c
         .label
         .chars()
-        .map(|ch| if ch.is_ascii_alphanumeric() || ch == '.' { ch } else { '_' })
+        .map(|ch| {
+            if ch.is_ascii_alphanumeric() || ch == '.' {
+                ch
+            } else {
+                '_'
+            }
+        })
         .collect();
     format!("{}_{}", c.row.replace(' ', "-"), lab)
 }
@@ -412,8 +415,10 @@ pub fn stability(opts: &StabilityOptions) -> Result<Value, SweepError> {
     } else {
         let b = indicatif::ProgressBar::new(cells.len() as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} cells | {elapsed} | {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} cells | {elapsed} | {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b
     };
@@ -433,12 +438,27 @@ pub fn stability(opts: &StabilityOptions) -> Result<Value, SweepError> {
     bar.finish_and_clear();
     let mut w = csv::Writer::from_writer(vec![]);
     let _ = w.write_record([
-        "row", "cell", "outcome", "quantity", "steps", "particles", "time_s", "mass_error",
-        "mass_escaped", "energy_gain", "energy_change", "rho_max_ratio", "law_strain_clamps",
-        "law_density_clamps", "density_clamps", "wall_s", "diagnosis", "checkpoint",
+        "row",
+        "cell",
+        "outcome",
+        "quantity",
+        "steps",
+        "particles",
+        "time_s",
+        "mass_error",
+        "mass_escaped",
+        "energy_gain",
+        "energy_change",
+        "rho_max_ratio",
+        "law_strain_clamps",
+        "law_density_clamps",
+        "density_clamps",
+        "wall_s",
+        "diagnosis",
+        "checkpoint",
     ]);
-    let mut md = format!(
-        "| study | cell | outcome | steps | IPs | t reached s | mass error | energy gain | energy change | max rho / rho_max | strain clamps | diagnosis |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    let mut md = String::from(
+        "| study | cell | outcome | steps | IPs | t reached s | mass error | energy gain | energy change | max rho / rho_max | strain clamps | diagnosis |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &results {
         let _ = w.write_record([
