@@ -209,10 +209,11 @@ fn presets_apply_below_the_explicit_keys() {
     let t = hopper_with("preset = \"publication\"\n", "");
     let l = load(&t, &[]).unwrap();
     assert!((l.scene.resolution.h0.unwrap().si - 1.67e-3).abs() < 1e-12);
-    assert_eq!(l.scene.solver.courant, 0.2);
+    assert_eq!(l.scene.solver.courant, 0.1);
+    assert_eq!(l.scene.solver.integrator, scene::Integrator::Rk4);
     // The file's courant wins over the preset, --set over both.
-    let t = hopper_with("preset = \"publication\"\ncourant = 0.1\n", "");
-    assert_eq!(load(&t, &[]).unwrap().scene.solver.courant, 0.1);
+    let t = hopper_with("preset = \"publication\"\ncourant = 0.15\n", "");
+    assert_eq!(load(&t, &[]).unwrap().scene.solver.courant, 0.15);
     assert_eq!(
         load(&t, &["solver.courant=0.25"])
             .unwrap()
@@ -229,7 +230,7 @@ fn presets_apply_below_the_explicit_keys() {
     // A preset given by --set only.
     let t = hopper_with("", "");
     let l = load(&t, &["solver.preset=preview"]).unwrap();
-    assert!((l.scene.resolution.h0.unwrap().si - 5e-3).abs() < 1e-12);
+    assert!((l.scene.resolution.h0.unwrap().si - 4e-3).abs() < 1e-12);
     // Unknown names and scenes without a kind are refused, naming the key.
     let e = load(&hopper_with("preset = \"fast\"\n", ""), &[]).unwrap_err();
     assert!(e.to_string().contains("solver.preset") && e.to_string().contains("fast"));

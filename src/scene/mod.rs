@@ -155,6 +155,11 @@ pub fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), SceneEr
         Err(_) => toml::Value::String(raw.trim().to_string()),
     };
     let segs: Vec<&str> = key.split('.').collect();
+    if segs.len() > 1 && !table.contains_key(segs[0]) {
+        // A table the file leaves to its defaults ([solver], [physics], ...): start it empty
+        // (an unknown name is still refused when the scene is deserialised).
+        table.insert(segs[0].to_string(), toml::Value::Table(toml::Table::new()));
+    }
     let mut cur: &mut toml::Value = table
         .get_mut(segs[0])
         .ok_or_else(|| bad(format!("no top-level key '{}'", segs[0])))?;

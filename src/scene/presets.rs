@@ -47,22 +47,28 @@ pub fn kind_of(table: &toml::Table) -> Option<SceneKind> {
 
 /// The keys of a preset as (dotted key, TOML value text), or None for an unknown name.
 ///
-/// Measured (docs/sweep.md): hopper "preview" is the 5 mm preview resolution at the paper's
-/// Courant limit k = 0.3 with leapfrog; "publication" is the paper's Table 1 resolution
-/// (h0 = 1.67 mm, 9,000 IPs) with leapfrog at k = 0.2: in the sweep the Courant number and
-/// the integrator changed the discharge by much less than the resolution did, so the cost
-/// goes into h0. Pile: "preview" 4 mm, "publication" 2 mm, same solver keys.
+/// Measured (docs/sweep.md, hopper preview scene with a 25 mm slit, fitted glass law):
+/// - hopper "preview": h0 = 4 mm with RK4 at k = 0.3 (6.2e6 particle force evaluations for
+///   0.35 s; its discharged mass is within 10 % of RK4 at k = 0.1 at the same h0, where
+///   leapfrog at k = 0.3 is a factor 1.7 off). At h0 = 5 mm the slit is 5 IPs wide and the
+///   time-step-converged bed does not flow at all.
+/// - hopper "publication": the paper's Table 1 resolution h0 = 1.67 mm with RK4 at k = 0.1
+///   (in the sweep RK4 reached the dt-converged discharge at k <= 0.2 where leapfrog needed
+///   k <= 0.05 for the same cost; k = 0.2 and 0.1 still differed by 10 % at 4 mm).
+/// - pile "preview": h0 = 4 mm, leapfrog, k = 0.3 (5e4 evaluations, under a second).
+/// - pile "publication": h0 = 3 mm, leapfrog, k = 0.05, the finest pile that completes: at
+///   2.5 and 2 mm the pour onto the plate stops at the watchdog (|E| > 10 at the plate).
 pub fn preset(kind: SceneKind, name: &str) -> Option<Vec<(&'static str, &'static str)>> {
     let v = match (kind, name) {
         (SceneKind::Hopper, "preview") => vec![
-            ("resolution.h0", "\"5 mm\""),
+            ("resolution.h0", "\"4 mm\""),
             ("solver.courant", "0.3"),
-            ("solver.integrator", "\"leapfrog\""),
+            ("solver.integrator", "\"rk4\""),
         ],
         (SceneKind::Hopper, "publication") => vec![
             ("resolution.h0", "\"1.67 mm\""),
-            ("solver.courant", "0.2"),
-            ("solver.integrator", "\"leapfrog\""),
+            ("solver.courant", "0.1"),
+            ("solver.integrator", "\"rk4\""),
         ],
         (SceneKind::Pile, "preview") => vec![
             ("resolution.h0", "\"4 mm\""),
@@ -70,8 +76,8 @@ pub fn preset(kind: SceneKind, name: &str) -> Option<Vec<(&'static str, &'static
             ("solver.integrator", "\"leapfrog\""),
         ],
         (SceneKind::Pile, "publication") => vec![
-            ("resolution.h0", "\"2 mm\""),
-            ("solver.courant", "0.2"),
+            ("resolution.h0", "\"3 mm\""),
+            ("solver.courant", "0.05"),
             ("solver.integrator", "\"leapfrog\""),
         ],
         _ => return None,

@@ -13,14 +13,19 @@ pub struct Metrics {
     pub wall_s: f64,
     /// Solver steps.
     pub steps: u64,
-    /// IPs in the initial fills.
+    /// IPs in the initial fills plus those poured.
     pub particles: u64,
     /// Sum over steps of the IP count (cost independent of the machine load).
     pub particle_steps: f64,
+    /// Law evaluations summed over IPs (particle-steps times the integrator's force
+    /// evaluations per step: 1 for leapfrog, 4 for RK4): the machine-independent cost.
+    pub particle_evals: f64,
     /// Simulated time / steps, s.
     pub mean_dt_s: f64,
     /// IP spacing, m.
     pub h0_m: f64,
+    /// IP mass, kg.
+    pub ip_mass_kg: f64,
     /// Mass balance (in + out - initial - poured) / (initial + poured).
     pub mass_balance_rel: f64,
     /// Steady discharge rate, kg/s (slit scenes with a rate fit).
@@ -77,14 +82,17 @@ impl Metrics {
         Metrics {
             wall_s: wall,
             steps,
-            particles: s["particles_initial"].as_u64().unwrap_or(0),
+            // IPs in the fills plus the IPs poured (masses are m0 times counts).
+            particles: (total / f(&s["m0_kg"]).unwrap_or(f64::INFINITY)).round() as u64,
             particle_steps: f(&s["particle_steps_per_s"]).unwrap_or(0.0) * wall,
+            particle_evals: f(&s["law"]["clamps"]["evaluations"]).unwrap_or(0.0),
             mean_dt_s: if steps > 0 {
                 sim / steps as f64
             } else {
                 f64::NAN
             },
             h0_m: f(&s["h0_m"]).unwrap_or(f64::NAN),
+            ip_mass_kg: f(&s["m0_kg"]).unwrap_or(0.0),
             mass_balance_rel: f(&m["balance_error"]).unwrap_or(f64::NAN) / total.max(1e-300),
             discharge_rate: f(&s["discharge_rate_kg_per_s"]),
             discharged_kg: f(&s["discharge"]["discharged_kg"]),
@@ -177,7 +185,12 @@ impl Errors {
         let Some(r) = r else {
             return e;
         };
-        e.discharge_rate_rel = rel(m.discharge_rate, r.discharge_rate);
+        // A reference that discharged fewer than five IPs has no rate to compare with (the
+        // fit then returns round-off around zero).
+        let ref_flows = r.discharged_kg.unwrap_or(0.0) > 5.0 * r.ip_mass_kg;
+        if ref_flows {
+            e.discharge_rate_rel = rel(m.discharge_rate, r.discharge_rate);
+        }
         let m_end = r.discharge_curve.last().map(|p| p.1).unwrap_or(0.0);
         if m_end > 0.0 && !m.discharge_curve.is_empty() {
             let d: Vec<f64> = r
@@ -335,7 +348,7 @@ fn o_short(v: Option<f64>, prec: usize) -> String {
         .unwrap_or_else(|| "-".into())
 }
 
-const CSV_HEAD: &str = "status,finest,wall_s,steps,particles,particle_steps,mean_dt_s,h0_m,mass_balance_rel,discharge_rate_kg_per_s,discharged_kg,repose_hopper_left_deg,repose_hopper_right_deg,repose_bin_deg,pile_height_m,pile_radius_m,plate_balance_rel,err_discharge_rate_rel,err_discharge_curve_rel,err_repose_deg,err_pile_height_rel,err_plate_profile,err_primary,repose_vs_experiment_deg,plate_mean_vs_cone,diagnosis,failure_checkpoint";
+const CSV_HEAD: &str = "status,finest,wall_s,steps,particles,particle_steps,particle_evals,mean_dt_s,h0_m,mass_balance_rel,discharge_rate_kg_per_s,discharged_kg,repose_hopper_left_deg,repose_hopper_right_deg,repose_bin_deg,pile_height_m,pile_radius_m,plate_balance_rel,err_discharge_rate_rel,err_discharge_curve_rel,err_repose_deg,err_pile_height_rel,err_plate_profile,err_primary,repose_vs_experiment_deg,plate_mean_vs_cone,diagnosis,failure_checkpoint";
 
 /// `sweep.csv`: one row per variant, the varied keys first.
 pub fn csv_table(rows: &[Row], keys: &[String]) -> String {
@@ -381,6 +394,7 @@ pub fn csv_table(rows: &[Row], keys: &[String]) -> String {
                 String::new()
             },
             g(m.particle_steps),
+            g(m.particle_evals),
             g(m.mean_dt_s),
             g(m.h0_m),
             g(m.mass_balance_rel),
@@ -420,9 +434,9 @@ pub fn md_table(rows: &[Row], keys: &[String]) -> String {
         s += &format!(" {k} |");
     }
     if hopper {
-        s += " status | wall s | steps | IPs | particle-steps | mean dt s | mass bal. | rate kg/s | discharged kg | err rate | err curve | repose (hl, hr, bin) deg | err repose deg | repose vs 28-30 |\n";
+        s += " status | wall s | steps | IPs | particle-evals | mean dt s | mass bal. | rate kg/s | discharged kg | err rate | err curve | repose (hl, hr, bin) deg | err repose deg | repose vs 28-30 |\n";
     } else {
-        s += " status | wall s | steps | IPs | particle-steps | mean dt s | mass bal. | H mm | R mm | plate F/W-1 | err H | err profile | mean sigma_n - 1/3 |\n";
+        s += " status | wall s | steps | IPs | particle-evals | mean dt s | mass bal. | H mm | R mm | plate F/W-1 | err H | err profile | mean sigma_n - 1/3 |\n";
     }
     let ncol = keys.len() + if hopper { 15 } else { 13 };
     s += &format!("|{}\n", "---|".repeat(ncol));
@@ -456,7 +470,7 @@ pub fn md_table(rows: &[Row], keys: &[String]) -> String {
         let e = &r.errors;
         s += &format!(
             " ok | {:.1} | {} | {} | {:.2e} | {:.2e} | {:.0e} |",
-            m.wall_s, m.steps, m.particles, m.particle_steps, m.mean_dt_s, m.mass_balance_rel
+            m.wall_s, m.steps, m.particles, m.particle_evals, m.mean_dt_s, m.mass_balance_rel
         );
         if hopper {
             let rep = |a: Option<f64>| o_short(a, 1);

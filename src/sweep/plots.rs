@@ -21,6 +21,8 @@ pub struct LogSeries {
     pub points: Vec<(f64, f64, String)>,
     /// Join the points with a line (in the given order).
     pub line: bool,
+    /// Draw the points as markers.
+    pub markers: bool,
 }
 
 /// A log-log scatter figure; returns false (and draws nothing) when no point is positive.
@@ -81,14 +83,23 @@ pub fn loglog(
                 ))
                 .map_err(|x| e(&x))?;
         }
-        chart
-            .draw_series(
-                pts.iter()
-                    .map(|p| Circle::new((p.0, p.1), 4, color.filled())),
-            )
-            .map_err(|x| e(&x))?
-            .label(s.label.clone())
-            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        if s.markers {
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|p| Circle::new((p.0, p.1), 4, color.filled())),
+                )
+                .map_err(|x| e(&x))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        } else {
+            // A line-only series: an empty marker series carries its legend entry.
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(|x| e(&x))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        }
         chart
             .draw_series(
                 pts.iter()
@@ -117,7 +128,8 @@ fn integrator(r: &Row) -> String {
         .unwrap_or_else(|| "scene integrator".into())
 }
 
-/// Pareto figure: primary error against the machine-independent cost (particle-steps), one
+/// Pareto figure: primary error against the machine-independent cost (particle force
+/// evaluations, which count RK4's four per step), one
 /// colour per integrator, the non-dominated front joined by a line. False when nothing to draw.
 pub fn pareto(path: &Path, rows: &[Row]) -> Result<bool, PlotError> {
     let pts: Vec<(f64, f64, String, String)> = rows
@@ -150,10 +162,10 @@ pub fn pareto(path: &Path, rows: &[Row]) -> Result<bool, PlotError> {
                 .map(|p| (p.0, p.1, p.2.clone()))
                 .collect(),
             line: false,
+            markers: true,
         })
         .collect();
-    // Front: sorted by cost, keep each point cheaper than... with a lower error than all
-    // cheaper ones.
+    // Front: sorted by cost, keep each point with a lower error than all cheaper ones.
     let mut by_cost: Vec<&(f64, f64, String, String)> =
         pts.iter().filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
     by_cost.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -171,11 +183,12 @@ pub fn pareto(path: &Path, rows: &[Row]) -> Result<bool, PlotError> {
         label: "Pareto front".into(),
         points: front,
         line: true,
+        markers: false,
     });
     loglog(
         path,
         &format!("error against cost ({name} vs the finest variant)"),
-        "cost: particle-steps",
+        "cost: particle force evaluations",
         &name,
         &series,
     )
@@ -214,6 +227,7 @@ pub fn convergence(path: &Path, rows: &[Row], keys: &[String]) -> Result<bool, P
                 },
                 points,
                 line: true,
+                markers: true,
             }
         })
         .collect();
