@@ -129,16 +129,22 @@ fn integrator(r: &Row) -> String {
 }
 
 /// Pareto figure: primary error against the machine-independent cost (particle force
-/// evaluations, which count RK4's four per step), one
-/// colour per integrator, the non-dominated front joined by a line. False when nothing to draw.
+/// evaluations, which count RK4's four per step), one colour per integrator, the non-dominated front joined by a line. False when nothing to draw.
 pub fn pareto(path: &Path, rows: &[Row]) -> Result<bool, PlotError> {
     let pts: Vec<(f64, f64, String, String)> = rows
         .iter()
         .filter(|r| !r.finest)
         .filter_map(|r| {
             let m = r.metrics.as_ref()?;
+            // Law evaluations count RK4's four force evaluations per step; summaries
+            // without them fall back to particle-steps.
+            let cost = if m.particle_evals > 0.0 {
+                m.particle_evals
+            } else {
+                m.particle_steps
+            };
             Some((
-                m.particle_steps,
+                cost,
                 r.errors.primary?,
                 r.variant.name.clone(),
                 integrator(r),
