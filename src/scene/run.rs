@@ -553,6 +553,10 @@ struct RunState {
     mass_initial: f64,
     /// Sum over steps of the particle count.
     particle_steps: f64,
+    /// (time integral of the first plate's normal force, duration) over the current stage:
+    /// the final stage's mean plate force, for the pile's mass balance.
+    #[serde(default)]
+    plate_impulse: (f64, f64),
 }
 
 fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -> FrameData {
@@ -873,6 +877,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 segment: 0,
                 mass_initial,
                 particle_steps: 0.0,
+                plate_impulse: (0.0, 0.0),
             };
             (s, rs)
         }
@@ -933,6 +938,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             .sqrt()
     };
 
+    let plate_wall = scene
+        .geometry
+        .iter()
+        .find_map(|(n, p)| matches!(p, Part::Plate { .. }).then_some(n))
+        .and_then(|n| solver.boundaries().wall_index(n));
     'stages: while rs.stage < scene.stages.len() {
         let stg = scene.stages[rs.stage].clone();
         // Set on every entry (also on resume): the solver's settings come from the scene.
@@ -951,6 +961,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             rs.stage_started = true;
             rs.armed = false;
             rs.calm_since = None;
+            rs.plate_impulse = (0.0, 0.0);
         }
         let mut t_stop = f64::INFINITY;
         if let Some(d) = stg.duration {
@@ -1035,6 +1046,17 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 return Err(save_failure(out, &rs, &scene.name, e));
             }
             rs.particle_steps += solver.particles().len() as f64;
+            if let Some(k) = plate_wall {
+                let dt = solver.time() - t;
+                let f: f64 = solver
+                    .wall_contacts()
+                    .iter()
+                    .filter(|wc| wc.wall as usize == k)
+                    .map(|wc| wc.normal_force)
+                    .sum();
+                rs.plate_impulse.0 += f * dt;
+                rs.plate_impulse.1 += dt;
+            }
             let t = solver.time();
             let mut added = false;
             let mut ck: Option<Checkpoint> = None;
@@ -1393,7 +1415,18 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         match &prof {
             Ok(pr) => {
                 pile["profile"] = json!(pr);
-                pile["mass_balance"] = json!({"plate_force_n": pr.plate_force_n, "weight_n": pr.weight_n, "rel_error": pr.balance_rel_error});
+                // Instantaneous (end state) and averaged over the final stage: a pile that
+                // still rings or creeps has sum m a != 0 at any instant, not on average.
+                let (imp, span) = rs.plate_impulse;
+                let mean = (span > 0.0).then(|| imp / span);
+                pile["mass_balance"] = json!({
+                    "plate_force_n": pr.plate_force_n, "weight_n": pr.weight_n,
+                    "rel_error": pr.balance_rel_error,
+                    "plate_force_mean_n": mean,
+                    "rel_error_mean": mean.map(|m| (m - pr.weight_n) / pr.weight_n),
+                    "mean_over_s": span,
+                    "mean_over_stage": scene.stages.last().map(|s| s.name.clone()),
+                });
                 if !opts.no_figures {
                     let f = out.join("plate-stress.png");
                     let pts: Vec<(f64, f64)> =
