@@ -162,12 +162,11 @@ pub struct Sph<L: ConstitutiveLaw> {
     /// Pair buffer: acceleration of the owner due to the neighbour, and dW/dr / r, per pair.
     pairs: Vec<[f64; 4]>,
     /// Per-evaluation compaction of the Verlet lists to the entries within 2 h_ij, as
-    /// (neighbour, pair index) in the same CSR slots as the Verlet list: all of them
-    /// (`act`, for the gather) and those the particle owns (`own`, for the pair pass).
-    /// The skin entries (about 30 % of a list) then cost one distance test per step.
+    /// (neighbour, pair index) in the same CSR slots as the Verlet list (for the gather).
+    /// The skin entries (about 30 % of a list) then cost one distance test per step. The
+    /// owned entries among them live only in a per-task scratch of the pair pass.
     act: Vec<[u32; 2]>,
-    own: Vec<[u32; 2]>,
-    /// Entries of `act` and `own` used by each real particle.
+    /// Entries of `act` and of the owned scratch used by each real particle.
     act_n: Vec<[u32; 2]>,
     // Per real particle.
     pub(crate) h: Vec<f64>,
@@ -181,11 +180,9 @@ pub struct Sph<L: ConstitutiveLaw> {
 }
 
 struct Pair {
-    acc: Vector3<f64>,
     fac: f64,
     r: Vector3<f64>,
     v: Vector3<f64>,
-    inside: bool,
 }
 
 /// Read-only view of the arrays one evaluation uses.
@@ -200,8 +197,9 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    /// The pair term of particle i (record `a`) with neighbour j; all terms are zero beyond
-    /// the support 2 h_ij, h_ij = (h_i + h_j)/2 (`inside` false). Written symmetrically in
+    /// The kinematic pair quantities of particle i (record `a`) with neighbour j (fac is zero
+    /// beyond the support 2 h_ij, h_ij = (h_i + h_j)/2); the pair pass uses the full term
+    /// of [`Ctx::pair_core`]. Written symmetrically in
     /// i and j so that the term of j with i is the exact negative. Same kernel as
     /// [`CubicSpline::dw_over_r`], arranged without data-dependent branches (list entries in
     /// the skin, the kernel's two pieces and approaching/receding pairs are unpredictable)
@@ -219,9 +217,32 @@ impl Ctx<'_> {
     #[inline(always)]
     fn pair_d<const D: u8>(&self, a: &Nb, j: usize) -> Pair {
         let b = &self.nb[j];
-        let r = a.xv() - b.xv();
-        let r2 = r.norm_squared();
-        let hb = 0.5 * (a.h + b.h);
+        let (_, fac, r, v) = self.pair_core::<D>(a, &b.x, b.h, &b.v, b.rho, &b.s, b.c);
+        Pair {
+            fac,
+            r: Vector3::new(r[0], r[1], r[2]),
+            v: Vector3::new(v[0], v[1], v[2]),
+        }
+    }
+
+    /// The arithmetic of [`Ctx::pair`] on plain numbers (neighbour j given by its fields),
+    /// so that the staged pair pass can run it over SIMD lanes with exactly the same
+    /// operations: returns (acceleration of i due to j, fac = dW/dr / r, r_ij, v_ij).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn pair_core<const D: u8>(
+        &self,
+        a: &Nb,
+        bx: &[f64; 3],
+        bh: f64,
+        bv: &[f64; 3],
+        brho: f64,
+        sb: &[f64; 6],
+        bc: f64,
+    ) -> ([f64; 3], f64, [f64; 3], [f64; 3]) {
+        let r = [a.x[0] - bx[0], a.x[1] - bx[1], a.x[2] - bx[2]];
+        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        let hb = 0.5 * (a.h + bh);
         let ih = 1.0 / hb;
         let rr = r2.sqrt();
         let q = rr * ih;
@@ -238,17 +259,17 @@ impl Ctx<'_> {
         let t = (2.0 - q).max(0.0);
         let u = (1.0 - q).max(0.0);
         let fac = nrm * (3.0 * u * u - 0.75 * t * t) * (hb / rr.max(1e-300));
-        let v = a.vv() - b.vv();
-        let vr = v.dot(&r);
+        let v = [a.v[0] - bv[0], a.v[1] - bv[1], a.v[2] - bv[2]];
+        let vr = v[0] * r[0] + v[1] * r[1] + v[2] * r[2];
         // Monaghan (1992) Eq. 4.2 with mean density and sound speed, approaching pairs only:
         // mu = h vr/(r^2 + 0.01 h^2), Pi = (-alpha c mu + beta mu^2)/rho.
         let vn = vr.min(0.0);
-        let rb = 0.5 * (a.rho + b.rho);
-        let cb = 0.5 * (a.c + b.c);
+        let rb = 0.5 * (a.rho + brho);
+        let cb = 0.5 * (a.c + bc);
         let inv = 1.0 / ((r2 + 0.01 * hb * hb) * rb);
         let mu = hb * vn * rb * inv;
         let pi = (-self.alpha * cb + self.beta * mu) * hb * vn * inv;
-        let (sa, sb) = (&a.s, &b.s);
+        let sa = &a.s;
         let s0 = sa[0] + sb[0] + pi;
         let s1 = sa[1] + sb[1] + pi;
         let s2 = sa[2] + sb[2] + pi;
@@ -256,18 +277,12 @@ impl Ctx<'_> {
         let s4 = sa[4] + sb[4];
         let s5 = sa[5] + sb[5];
         let k = -self.m0 * fac;
-        let acc = Vector3::new(
+        let acc = [
             (s0 * r[0] + s3 * r[1] + s5 * r[2]) * k,
             (s3 * r[0] + s1 * r[1] + s4 * r[2]) * k,
             (s5 * r[0] + s4 * r[1] + s2 * r[2]) * k,
-        );
-        Pair {
-            acc,
-            fac,
-            r,
-            v,
-            inside: q < 2.0,
-        }
+        ];
+        (acc, fac, r, v)
     }
 }
 
@@ -299,7 +314,6 @@ impl<L: ConstitutiveLaw> Sph<L> {
             nb: Vec::new(),
             pairs: Vec::new(),
             act: Vec::new(),
-            own: Vec::new(),
             act_n: Vec::new(),
             h: Vec::new(),
             sigma: Vec::new(),
@@ -560,7 +574,6 @@ impl<L: ConstitutiveLaw> Sph<L> {
             self.pairs.resize(total, [0.0; 4]);
             let m = nl.list.len();
             self.act.resize(m, [0; 2]);
-            self.own.resize(m, [0; 2]);
             self.act_n.resize(n, [0; 2]);
             const CHUNK: usize = 256;
             type Task<'t> = (
@@ -568,46 +581,47 @@ impl<L: ConstitutiveLaw> Sph<L> {
                 &'t mut [[f64; 4]],
                 &'t mut [[u32; 2]],
                 &'t mut [[u32; 2]],
-                &'t mut [[u32; 2]],
             );
             let mut tasks: Vec<Task> = Vec::with_capacity(n / CHUNK + 1);
             let mut rp: &mut [[f64; 4]] = &mut self.pairs;
             let mut ra: &mut [[u32; 2]] = &mut self.act;
-            let mut ro: &mut [[u32; 2]] = &mut self.own;
             let mut rn: &mut [[u32; 2]] = &mut self.act_n;
             let mut a = 0;
             while a < n {
                 let b = (a + CHUNK).min(n);
                 let (hp, tp) = rp.split_at_mut(nl.pair_off[b] - nl.pair_off[a]);
                 let (ha, ta) = ra.split_at_mut(nl.offsets[b] - nl.offsets[a]);
-                let (ho, to) = ro.split_at_mut(nl.offsets[b] - nl.offsets[a]);
                 let (hn, tn) = rn.split_at_mut(b - a);
-                tasks.push((a, hp, ha, ho, hn));
-                (rp, ra, ro, rn) = (tp, ta, to, tn);
+                tasks.push((a, hp, ha, hn));
+                (rp, ra, rn) = (tp, ta, tn);
                 a = b;
             }
-            tasks
-                .into_par_iter()
-                .for_each(|(a, pout, aout, oout, nout)| {
-                    let pbase = nl.pair_off[a];
-                    let lbase = nl.offsets[a];
-                    for (k, cnt) in nout.iter_mut().enumerate() {
-                        let i = a + k;
-                        let ai = ctx.nb[i];
-                        let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
-                        *cnt = phase1(
-                            &ctx,
-                            &ai,
-                            &nl.list[s..e],
-                            &nl.pidx[s..e],
-                            &mut aout[s - lbase..e - lbase],
-                            &mut oout[s - lbase..e - lbase],
-                            pout,
-                            pbase,
-                            fast,
-                        );
+            tasks.into_par_iter().for_each(|(a, pout, aout, nout)| {
+                let pbase = nl.pair_off[a];
+                let lbase = nl.offsets[a];
+                // Owned entries of one particle: scratch reused within the task (stays in
+                // L1 instead of a list-sized array streamed through memory).
+                let mut own: Vec<[u32; 2]> = Vec::new();
+                for (k, cnt) in nout.iter_mut().enumerate() {
+                    let i = a + k;
+                    let ai = ctx.nb[i];
+                    let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
+                    if own.len() < e - s {
+                        own.resize(e - s, [0; 2]);
                     }
-                });
+                    *cnt = phase1(
+                        &ctx,
+                        &ai,
+                        &nl.list[s..e],
+                        &nl.pidx[s..e],
+                        &mut aout[s - lbase..e - lbase],
+                        &mut own[..e - s],
+                        pout,
+                        pbase,
+                        fast,
+                    );
+                }
+            });
         }
         let pairs = &self.pairs;
         let (act, act_n) = (&self.act, &self.act_n);
@@ -677,18 +691,21 @@ impl<L: ConstitutiveLaw> Sph<L> {
             return;
         }
         let n = y.len();
-        let ctx = ctx!(self);
         let nl = &self.nl;
         let walls = &self.bounds.walls;
         let m0 = self.s.m0;
+        let (act, act_n, pairs) = (&self.act, &self.act_n, &self.pairs);
         let per: Vec<[Option<WallContact>; 4]> = nl
             .wall_adjacent
             .par_iter()
             .map(|&i| {
                 let i = i as usize;
                 let mut slots: [Option<WallContact>; 4] = [None; 4];
-                // Ghosts sit at the end of each list.
-                for &j in nl.of(i).iter().rev() {
+                // The ghost pairs within 2 h_ij are in this evaluation's compacted list
+                // (ghosts last, as in the Verlet list) and owned by the real particle, so
+                // their acceleration is already in the pair buffer: no pair recomputed.
+                let s = nl.offsets[i];
+                for &[j, p] in act[s..s + act_n[i][0] as usize].iter().rev() {
                     let j = j as usize;
                     if j < n {
                         break;
@@ -697,11 +714,8 @@ impl<L: ConstitutiveLaw> Sph<L> {
                     if mask == 0 {
                         continue;
                     }
-                    let p = ctx.pair(&ctx.nb[i], j);
-                    if !p.inside {
-                        continue;
-                    }
-                    let force = p.acc * m0;
+                    let q = &pairs[p as usize];
+                    let force = Vector3::new(q[0], q[1], q[2]) * m0;
                     let mut m = mask;
                     while m != 0 {
                         let w = m.trailing_zeros();
@@ -797,11 +811,63 @@ fn phase1_impl<const D: u8>(
         own[ko.min(e)] = [j, p];
         ko += (inside & (p & NOT_OWNER == 0)) as usize;
     }
-    for &[j, p] in &own[..ko] {
-        let q = ctx.pair_d::<D>(ai, j as usize);
-        out[p as usize - base] = [q.acc[0], q.acc[1], q.acc[2], q.fac];
+    // Owned pairs in groups of LANES: gather the neighbours' records into lanes, run the
+    // pair arithmetic over the lanes (the compiler vectorises this loop; lane-wise IEEE
+    // operations give the same numbers as the scalar code), scatter to the pair buffer.
+    // A short last group repeats its last entry in the unused lanes, which are not stored.
+    let mut k = 0;
+    while k < ko {
+        let m = (ko - k).min(LANES);
+        let mut st = Lanes::default();
+        for l in 0..LANES {
+            let b = &ctx.nb[own[k + l.min(m - 1)][0] as usize];
+            for c in 0..3 {
+                st.x[c][l] = b.x[c];
+                st.v[c][l] = b.v[c];
+            }
+            st.h[l] = b.h;
+            st.rho[l] = b.rho;
+            for c in 0..6 {
+                st.s[c][l] = b.s[c];
+            }
+            st.c[l] = b.c;
+        }
+        let mut o = [[0.0f64; LANES]; 4];
+        for l in 0..LANES {
+            let (acc, fac, _, _) = ctx.pair_core::<D>(
+                ai,
+                &[st.x[0][l], st.x[1][l], st.x[2][l]],
+                st.h[l],
+                &[st.v[0][l], st.v[1][l], st.v[2][l]],
+                st.rho[l],
+                &[st.s[0][l], st.s[1][l], st.s[2][l], st.s[3][l], st.s[4][l], st.s[5][l]],
+                st.c[l],
+            );
+            o[0][l] = acc[0];
+            o[1][l] = acc[1];
+            o[2][l] = acc[2];
+            o[3][l] = fac;
+        }
+        for l in 0..m {
+            out[own[k + l][1] as usize - base] = [o[0][l], o[1][l], o[2][l], o[3][l]];
+        }
+        k += LANES;
     }
     [ka as u32, ko as u32]
+}
+
+/// SIMD width of the staged pair pass (8 doubles: one AVX-512 register).
+const LANES: usize = 8;
+
+/// Neighbour records of one group of owned pairs, field by field (structure of arrays).
+#[derive(Default)]
+struct Lanes {
+    x: [[f64; LANES]; 3],
+    h: [f64; LANES],
+    v: [[f64; LANES]; 3],
+    rho: [f64; LANES],
+    s: [[f64; LANES]; 6],
+    c: [f64; LANES],
 }
 
 #[inline(always)]
