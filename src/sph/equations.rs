@@ -168,6 +168,9 @@ pub struct Sph<L: ConstitutiveLaw> {
     act: Vec<[u32; 2]>,
     /// Entries of `act` and of the owned scratch used by each real particle.
     act_n: Vec<[u32; 2]>,
+    /// Wall normal forces of each wall-adjacent particle from the gather (other entries
+    /// are stale and never read).
+    wslot: Vec<WallSlots>,
     // Per real particle.
     pub(crate) h: Vec<f64>,
     pub(crate) sigma: Vec<Matrix3<f64>>,
@@ -177,6 +180,14 @@ pub struct Sph<L: ConstitutiveLaw> {
     pub(crate) contacts: Vec<WallContact>,
     pub(crate) counters: EvalCounters,
     pub(crate) timing: bool,
+}
+
+/// Normal forces of up to four walls on one particle, summed over its ghost pairs.
+#[derive(Debug, Clone, Copy, Default)]
+struct WallSlots {
+    wall: [u32; 4],
+    force: [f64; 4],
+    k: u32,
 }
 
 struct Pair {
@@ -315,6 +326,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
             pairs: Vec::new(),
             act: Vec::new(),
             act_n: Vec::new(),
+            wslot: Vec::new(),
             h: Vec::new(),
             sigma: Vec::new(),
             d: Vec::new(),
@@ -625,6 +637,8 @@ impl<L: ConstitutiveLaw> Sph<L> {
         }
         let pairs = &self.pairs;
         let (act, act_n) = (&self.act, &self.act_n);
+        self.wslot.resize(n, WallSlots::default());
+        let walls = &self.bounds.walls;
         let inter: u64 = (
             &mut f.x[..],
             &mut f.v[..],
@@ -633,14 +647,20 @@ impl<L: ConstitutiveLaw> Sph<L> {
             &mut self.l[..],
             &mut self.d[..],
             &mut self.nn[..],
+            &mut self.wslot[..],
         )
             .into_par_iter()
             .enumerate()
-            .map(|(i, (fx, fv, fr, fe, li, di, nni))| {
+            .map(|(i, (fx, fv, fr, fe, li, di, nni, ws))| {
                 let ai = ctx.nb[i];
-                let s = nl.offsets[i];
+                let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
                 let act = &act[s..s + act_n[i][0] as usize];
                 let sm = neighbour_sums(&ctx, act, pairs, &ai, fast);
+                // Wall-adjacent (a ghost ends its Verlet list): the wall forces from the
+                // ghost pairs, while they are in cache.
+                if e > s && nl.list[e - 1] as usize >= n {
+                    *ws = wall_slots(act, pairs, &nl.ghost_walls, walls, n, ctx.m0);
+                }
                 let (a, drho, lr, mm, cnt) = (sm.a, sm.drho, sm.lr, sm.mm, sm.cnt);
                 let lr = Matrix3::new(
                     lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8],
@@ -690,55 +710,20 @@ impl<L: ConstitutiveLaw> Sph<L> {
         if self.nl.wall_adjacent.is_empty() {
             return;
         }
-        let n = y.len();
         let nl = &self.nl;
         let walls = &self.bounds.walls;
         let m0 = self.s.m0;
-        let (act, act_n, pairs) = (&self.act, &self.act_n, &self.pairs);
-        let per: Vec<[Option<WallContact>; 4]> = nl
-            .wall_adjacent
-            .par_iter()
-            .map(|&i| {
-                let i = i as usize;
-                let mut slots: [Option<WallContact>; 4] = [None; 4];
-                // The ghost pairs within 2 h_ij are in this evaluation's compacted list
-                // (ghosts last, as in the Verlet list) and owned by the real particle, so
-                // their acceleration is already in the pair buffer: no pair recomputed.
-                let s = nl.offsets[i];
-                for &[j, p] in act[s..s + act_n[i][0] as usize].iter().rev() {
-                    let j = j as usize;
-                    if j < n {
-                        break;
-                    }
-                    let mask = nl.ghost_tr[j - n].walls;
-                    if mask == 0 {
-                        continue;
-                    }
-                    let q = &pairs[p as usize];
-                    let force = Vector3::new(q[0], q[1], q[2]) * m0;
-                    let mut m = mask;
-                    while m != 0 {
-                        let w = m.trailing_zeros();
-                        m &= m - 1;
-                        let fnrm = force.dot(&walls[w as usize].normal);
-                        if let Some(slot) = slots
-                            .iter_mut()
-                            .find(|s| s.is_none() || s.is_some_and(|c| c.wall == w))
-                        {
-                            let c = slot.get_or_insert(WallContact {
-                                particle: i as u32,
-                                wall: w,
-                                ..Default::default()
-                            });
-                            c.normal_force += fnrm;
-                        }
-                    }
-                }
-                slots
+        let per = nl.wall_adjacent.iter().map(|&i| {
+            let ws = &self.wslot[i as usize];
+            (0..ws.k as usize).map(move |k| WallContact {
+                particle: i,
+                wall: ws.wall[k],
+                normal_force: ws.force[k],
+                ..Default::default()
             })
-            .collect();
+        });
         for slots in per {
-            for c in slots.into_iter().flatten() {
+            for c in slots {
                 let mut c = c;
                 let i = c.particle as usize;
                 let w = &walls[c.wall as usize];
@@ -769,6 +754,48 @@ impl<L: ConstitutiveLaw> Sph<L> {
             }
         }
     }
+}
+
+/// Normal forces of the walls on a wall-adjacent particle, from the ghost pairs at the end
+/// of its compacted list `act` (their acceleration is in the pair buffer: a ghost pair is
+/// owned by the real particle). Walls are taken in order of first appearance from the end
+/// of the list, at most four (a box corner has three).
+#[inline]
+fn wall_slots(
+    act: &[[u32; 2]],
+    pairs: &[[f64; 4]],
+    ghost_walls: &[u64],
+    walls: &[super::boundary::Wall],
+    n: usize,
+    m0: f64,
+) -> WallSlots {
+    let mut ws = WallSlots::default();
+    for &[j, p] in act.iter().rev() {
+        let j = j as usize;
+        if j < n {
+            break;
+        }
+        let mut m = ghost_walls[j - n];
+        if m == 0 {
+            continue;
+        }
+        let q = &pairs[p as usize];
+        let force = Vector3::new(q[0], q[1], q[2]) * m0;
+        while m != 0 {
+            let w = m.trailing_zeros();
+            m &= m - 1;
+            let fnrm = force.dot(&walls[w as usize].normal);
+            let k = ws.k as usize;
+            if let Some(s) = ws.wall[..k].iter().position(|&x| x == w) {
+                ws.force[s] += fnrm;
+            } else if k < 4 {
+                ws.wall[k] = w;
+                ws.force[k] = fnrm;
+                ws.k += 1;
+            }
+        }
+    }
+    ws
 }
 
 /// Sums over one particle's neighbour list.

@@ -84,6 +84,8 @@ pub struct NeighbourList {
     pub ghost_src: Vec<u32>,
     /// Transform of each ghost.
     pub ghost_tr: Vec<Transform>,
+    /// Wall mask of each ghost (`ghost_tr[k].walls`, packed for the wall-force pass).
+    pub ghost_walls: Vec<u64>,
     /// Real particles with at least one ghost in their list.
     pub wall_adjacent: Vec<u32>,
     /// Skin added to the interaction range, m.
@@ -172,6 +174,8 @@ impl NeighbourList {
                 self.ghost_tr.push(*t);
             }
         }
+        self.ghost_walls.clear();
+        self.ghost_walls.extend(self.ghost_tr.iter().map(|t| t.walls));
         self.ghost_x.clear();
         self.ghost_x.extend(
             self.ghost_src
