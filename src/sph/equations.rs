@@ -1113,7 +1113,101 @@ pub fn compressive(s: &Matrix3<f64>) -> bool {
 /// Clip the tensile principal stresses of a symmetric stress to zero, keeping its principal
 /// directions.
 pub fn clip_tension(s: &Matrix3<f64>) -> Matrix3<f64> {
-    let eig = nalgebra::SymmetricEigen::new(*s);
-    let l = eig.eigenvalues.map(|v| v.max(0.0));
-    eig.eigenvectors * Matrix3::from_diagonal(&l) * eig.eigenvectors.transpose()
+    let (l, v) = sym_eigen3(s);
+    let l = l.map(|x| x.max(0.0));
+    let mut out = Matrix3::zeros();
+    for a in 0..3 {
+        for b in a..3 {
+            let x = (0..3).fold(0.0, |acc, k| acc + v[(a, k)] * l[k] * v[(b, k)]);
+            out[(a, b)] = x;
+            out[(b, a)] = x;
+        }
+    }
+    out
+}
+
+/// Eigenvalues and eigenvectors (columns) of the symmetric part of a 3x3 matrix by cyclic
+/// Jacobi rotations: each rotation zeroes one off-diagonal entry and the off-diagonal norm
+/// falls quadratically, so a few sweeps reach round-off (and stop there). Accurate for
+/// repeated eigenvalues too; several times cheaper than the general-size decomposition,
+/// which mattered because the tension cutoff runs it for every tensile particle.
+pub fn sym_eigen3(s: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
+    let mut a = [[0.0f64; 3]; 3];
+    for (i, row) in a.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = 0.5 * (s[(i, j)] + s[(j, i)]);
+        }
+    }
+    let mut v = Matrix3::<f64>::identity();
+    let norm2: f64 = a.iter().flatten().map(|x| x * x).sum();
+    for _sweep in 0..32 {
+        let off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+        // Stop at round-off of the matrix norm (also for the zero matrix and NaN input).
+        if !(off > 1e-34 * norm2) {
+            break;
+        }
+        for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let apq = a[p][q];
+            if apq == 0.0 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * apq);
+            // Smaller root of t^2 + 2 theta t - 1 = 0 (rotation angle below pi/4).
+            let t = if theta.abs() > 1e150 {
+                0.5 / theta
+            } else {
+                theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+            };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let sn = t * c;
+            let r = 3 - p - q; // the third index
+            let (arp, arq) = (a[r][p], a[r][q]);
+            a[p][p] -= t * apq;
+            a[q][q] += t * apq;
+            a[p][q] = 0.0;
+            a[q][p] = 0.0;
+            let nrp = c * arp - sn * arq;
+            let nrq = sn * arp + c * arq;
+            a[r][p] = nrp;
+            a[p][r] = nrp;
+            a[r][q] = nrq;
+            a[q][r] = nrq;
+            for k in 0..3 {
+                let (vp, vq) = (v[(k, p)], v[(k, q)]);
+                v[(k, p)] = c * vp - sn * vq;
+                v[(k, q)] = sn * vp + c * vq;
+            }
+        }
+    }
+    ([a[0][0], a[1][1], a[2][2]], v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Rotation3;
+
+    /// The Jacobi decomposition reconstructs the matrix, has orthonormal eigenvectors and
+    /// the right eigenvalues, also for a repeated eigenvalue and a diagonal input (round-off
+    /// tolerances: 1e-13 relative to the largest eigenvalue).
+    #[test]
+    fn jacobi_eigen_decomposition_is_exact_to_round_off() {
+        let r = Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        for l in [[5e3, -2e3, 1e2], [-1.0, 2.0, 2.0], [3.0, 3.0, 3.0], [0.0, 0.0, 0.0]] {
+            for rot in [r, Matrix3::identity()] {
+                let m = rot * Matrix3::from_diagonal(&Vector3::from(l)) * rot.transpose();
+                let (e, v) = sym_eigen3(&m);
+                let scale = l.iter().fold(1e-300f64, |a, x| a.max(x.abs()));
+                let back = v * Matrix3::from_diagonal(&Vector3::from(e)) * v.transpose();
+                assert!((back - m).norm() < 1e-13 * scale, "{back} vs {m}");
+                assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-13);
+                let (mut got, mut want) = (e, l);
+                got.sort_by(f64::total_cmp);
+                want.sort_by(f64::total_cmp);
+                for k in 0..3 {
+                    assert!((got[k] - want[k]).abs() < 1e-13 * scale, "{got:?} vs {want:?}");
+                }
+            }
+        }
+    }
 }
