@@ -238,6 +238,7 @@ impl NeighbourList {
                 let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
                 let mut counts = Vec::with_capacity(b - a);
                 let mut lst = Vec::with_capacity((b - a) * 64);
+                let mut ghosts: Vec<u32> = Vec::new();
                 for i in a..b {
                     let before = lst.len();
                     let xi = x[i];
@@ -256,14 +257,18 @@ impl NeighbourList {
                                 if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < rc * rc
                                     && j as usize != i
                                 {
-                                    lst.push(j);
+                                    if (j as usize) < n {
+                                        lst.push(j);
+                                    } else {
+                                        ghosts.push(j);
+                                    }
                                 }
                             }
                         }
                     }
-                    // Real neighbours first, ghosts last (stable), so wall passes can
-                    // stop at the first real one from the end.
-                    lst[before..].sort_by_key(|&j| j as usize >= n);
+                    // Real neighbours first, ghosts last (each in scan order), so wall
+                    // passes can stop at the first real one from the end.
+                    lst.append(&mut ghosts);
                     counts.push((lst.len() - before) as u32);
                 }
                 (counts, lst)

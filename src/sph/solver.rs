@@ -606,24 +606,27 @@ impl<L: ConstitutiveLaw> Solver<L> {
             return;
         }
         let y0 = self.stepper.start_state();
-        let mut count = 0;
-        for w in walls.iter().filter(|w| w.enabled) {
-            for i in 0..self.state.len() {
-                let d = w.distance(&self.state.x[i]);
-                if d < 0.0
-                    && i < y0.len()
-                    && w.distance(&y0.x[i]) >= 0.0
-                    && w.covers(&self.state.x[i])
-                {
-                    self.state.x[i] -= w.normal * (2.0 * d);
-                    let vn = self.state.v[i].dot(&w.normal);
-                    if vn < 0.0 {
-                        self.state.v[i] -= w.normal * (2.0 * vn);
+        // Per particle, walls in order (the same result as a loop over walls then
+        // particles: particles are independent), in parallel.
+        let count: u64 = (&mut self.state.x[..], &mut self.state.v[..])
+            .into_par_iter()
+            .enumerate()
+            .map(|(i, (x, v))| {
+                let mut c = 0;
+                for w in walls.iter().filter(|w| w.enabled) {
+                    let d = w.distance(x);
+                    if d < 0.0 && i < y0.len() && w.distance(&y0.x[i]) >= 0.0 && w.covers(x) {
+                        *x -= w.normal * (2.0 * d);
+                        let vn = v.dot(&w.normal);
+                        if vn < 0.0 {
+                            *v -= w.normal * (2.0 * vn);
+                        }
+                        c += 1;
                     }
-                    count += 1;
                 }
-            }
-        }
+                c
+            })
+            .sum();
         if count > 0 {
             self.diag.penetrations += count;
             // The stored rates belong to the unrepaired state; for these few particles the
