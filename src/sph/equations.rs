@@ -867,7 +867,9 @@ fn phase1_impl<const D: u8>(
                 st.h[l],
                 &[st.v[0][l], st.v[1][l], st.v[2][l]],
                 st.rho[l],
-                &[st.s[0][l], st.s[1][l], st.s[2][l], st.s[3][l], st.s[4][l], st.s[5][l]],
+                &[
+                    st.s[0][l], st.s[1][l], st.s[2][l], st.s[3][l], st.s[4][l], st.s[5][l],
+                ],
                 st.c[l],
             );
             o[0][l] = acc[0];
@@ -1193,7 +1195,12 @@ mod tests {
     #[test]
     fn jacobi_eigen_decomposition_is_exact_to_round_off() {
         let r = Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
-        for l in [[5e3, -2e3, 1e2], [-1.0, 2.0, 2.0], [3.0, 3.0, 3.0], [0.0, 0.0, 0.0]] {
+        for l in [
+            [5e3, -2e3, 1e2],
+            [-1.0, 2.0, 2.0],
+            [3.0, 3.0, 3.0],
+            [0.0, 0.0, 0.0],
+        ] {
             for rot in [r, Matrix3::identity()] {
                 let m = rot * Matrix3::from_diagonal(&Vector3::from(l)) * rot.transpose();
                 let (e, v) = sym_eigen3(&m);
@@ -1205,7 +1212,10 @@ mod tests {
                 got.sort_by(f64::total_cmp);
                 want.sort_by(f64::total_cmp);
                 for k in 0..3 {
-                    assert!((got[k] - want[k]).abs() < 1e-13 * scale, "{got:?} vs {want:?}");
+                    assert!(
+                        (got[k] - want[k]).abs() < 1e-13 * scale,
+                        "{got:?} vs {want:?}"
+                    );
                 }
             }
         }

@@ -175,7 +175,8 @@ impl NeighbourList {
             }
         }
         self.ghost_walls.clear();
-        self.ghost_walls.extend(self.ghost_tr.iter().map(|t| t.walls));
+        self.ghost_walls
+            .extend(self.ghost_tr.iter().map(|t| t.walls));
         self.ghost_x.clear();
         self.ghost_x.extend(
             self.ghost_src
