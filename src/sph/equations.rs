@@ -813,7 +813,7 @@ struct Sums {
 /// symmetric bit for bit (same r^2 and h_ij from either side), so a pair the owner skips
 /// is skipped by the neighbour too and its stale slot is never read.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn phase1_impl<const D: u8>(
     ctx: &Ctx,
     ai: &Nb,
@@ -1145,7 +1145,7 @@ pub fn sym_eigen3(s: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
     for _sweep in 0..32 {
         let off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
         // Stop at round-off of the matrix norm (also for the zero matrix and NaN input).
-        if !(off > 1e-34 * norm2) {
+        if off.is_nan() || off <= 1e-34 * norm2 {
             break;
         }
         for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
