@@ -1130,9 +1130,10 @@ pub fn clip_tension(s: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// Eigenvalues and eigenvectors (columns) of the symmetric part of a 3x3 matrix by cyclic
 /// Jacobi rotations: each rotation zeroes one off-diagonal entry and the off-diagonal norm
-/// falls quadratically, so a few sweeps reach round-off (and stop there). Accurate for
-/// repeated eigenvalues too; several times cheaper than the general-size decomposition,
-/// which mattered because the tension cutoff runs it for every tensile particle.
+/// falls quadratically, so 2-4 sweeps reach round-off (and stop there). Accurate for
+/// repeated eigenvalues too. Measured on the hopper path only about 20 % cheaper than
+/// nalgebra's general decomposition (the rotations are a chain of square roots and
+/// divisions); the tension cutoff runs it for nearly every particle of a settling bed.
 pub fn sym_eigen3(s: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
     let mut a = [[0.0f64; 3]; 3];
     for (i, row) in a.iter_mut().enumerate() {
