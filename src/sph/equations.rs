@@ -166,13 +166,15 @@ pub struct Sph<L: ConstitutiveLaw> {
     /// Pair buffer: acceleration of the owner due to the neighbour, and dW/dr / r, per pair.
     pairs: Vec<[f64; 4]>,
     /// Per-evaluation compaction of the Verlet lists to the entries within 2 h_ij, as
-    /// (neighbour, pair index) in the same CSR slots as the Verlet list: all of them
-    /// (`act`, for the gather) and those the particle owns (`own`, for the pair pass).
-    /// The skin entries (about 30 % of a list) then cost one distance test per step.
+    /// (neighbour, pair index) in the same CSR slots as the Verlet list (for the gather).
+    /// The skin entries (about 30 % of a list) then cost one distance test per step. The
+    /// owned entries among them live only in a per-task scratch of the pair pass.
     act: Vec<[u32; 2]>,
-    own: Vec<[u32; 2]>,
-    /// Entries of `act` and `own` used by each real particle.
+    /// Entries of `act` and of the owned scratch used by each real particle.
     act_n: Vec<[u32; 2]>,
+    /// Wall normal forces of each wall-adjacent particle from the gather (other entries
+    /// are stale and never read).
+    wslot: Vec<WallSlots>,
     // Per real particle.
     pub(crate) h: Vec<f64>,
     pub(crate) sigma: Vec<Matrix3<f64>>,
@@ -184,12 +186,18 @@ pub struct Sph<L: ConstitutiveLaw> {
     pub(crate) timing: bool,
 }
 
+/// Normal forces of up to four walls on one particle, summed over its ghost pairs.
+#[derive(Debug, Clone, Copy, Default)]
+struct WallSlots {
+    wall: [u32; 4],
+    force: [f64; 4],
+    k: u32,
+}
+
 struct Pair {
-    acc: Vector3<f64>,
     fac: f64,
     r: Vector3<f64>,
     v: Vector3<f64>,
-    inside: bool,
 }
 
 /// Read-only view of the arrays one evaluation uses.
@@ -204,8 +212,9 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    /// The pair term of particle i (record `a`) with neighbour j; all terms are zero beyond
-    /// the support 2 h_ij, h_ij = (h_i + h_j)/2 (`inside` false). Written symmetrically in
+    /// The kinematic pair quantities of particle i (record `a`) with neighbour j (fac is zero
+    /// beyond the support 2 h_ij, h_ij = (h_i + h_j)/2); the pair pass uses the full term
+    /// of [`Ctx::pair_core`]. Written symmetrically in
     /// i and j so that the term of j with i is the exact negative. Same kernel as
     /// [`CubicSpline::dw_over_r`], arranged without data-dependent branches (list entries in
     /// the skin, the kernel's two pieces and approaching/receding pairs are unpredictable)
@@ -223,9 +232,32 @@ impl Ctx<'_> {
     #[inline(always)]
     fn pair_d<const D: u8>(&self, a: &Nb, j: usize) -> Pair {
         let b = &self.nb[j];
-        let r = a.xv() - b.xv();
-        let r2 = r.norm_squared();
-        let hb = 0.5 * (a.h + b.h);
+        let (_, fac, r, v) = self.pair_core::<D>(a, &b.x, b.h, &b.v, b.rho, &b.s, b.c);
+        Pair {
+            fac,
+            r: Vector3::new(r[0], r[1], r[2]),
+            v: Vector3::new(v[0], v[1], v[2]),
+        }
+    }
+
+    /// The arithmetic of [`Ctx::pair`] on plain numbers (neighbour j given by its fields),
+    /// so that the staged pair pass can run it over SIMD lanes with exactly the same
+    /// operations: returns (acceleration of i due to j, fac = dW/dr / r, r_ij, v_ij).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn pair_core<const D: u8>(
+        &self,
+        a: &Nb,
+        bx: &[f64; 3],
+        bh: f64,
+        bv: &[f64; 3],
+        brho: f64,
+        sb: &[f64; 6],
+        bc: f64,
+    ) -> ([f64; 3], f64, [f64; 3], [f64; 3]) {
+        let r = [a.x[0] - bx[0], a.x[1] - bx[1], a.x[2] - bx[2]];
+        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        let hb = 0.5 * (a.h + bh);
         let ih = 1.0 / hb;
         let rr = r2.sqrt();
         let q = rr * ih;
@@ -242,17 +274,17 @@ impl Ctx<'_> {
         let t = (2.0 - q).max(0.0);
         let u = (1.0 - q).max(0.0);
         let fac = nrm * (3.0 * u * u - 0.75 * t * t) * (hb / rr.max(1e-300));
-        let v = a.vv() - b.vv();
-        let vr = v.dot(&r);
+        let v = [a.v[0] - bv[0], a.v[1] - bv[1], a.v[2] - bv[2]];
+        let vr = v[0] * r[0] + v[1] * r[1] + v[2] * r[2];
         // Monaghan (1992) Eq. 4.2 with mean density and sound speed, approaching pairs only:
         // mu = h vr/(r^2 + 0.01 h^2), Pi = (-alpha c mu + beta mu^2)/rho.
         let vn = vr.min(0.0);
-        let rb = 0.5 * (a.rho + b.rho);
-        let cb = 0.5 * (a.c + b.c);
+        let rb = 0.5 * (a.rho + brho);
+        let cb = 0.5 * (a.c + bc);
         let inv = 1.0 / ((r2 + 0.01 * hb * hb) * rb);
         let mu = hb * vn * rb * inv;
         let pi = (-self.alpha * cb + self.beta * mu) * hb * vn * inv;
-        let (sa, sb) = (&a.s, &b.s);
+        let sa = &a.s;
         let s0 = sa[0] + sb[0] + pi;
         let s1 = sa[1] + sb[1] + pi;
         let s2 = sa[2] + sb[2] + pi;
@@ -260,18 +292,12 @@ impl Ctx<'_> {
         let s4 = sa[4] + sb[4];
         let s5 = sa[5] + sb[5];
         let k = -self.m0 * fac;
-        let acc = Vector3::new(
+        let acc = [
             (s0 * r[0] + s3 * r[1] + s5 * r[2]) * k,
             (s3 * r[0] + s1 * r[1] + s4 * r[2]) * k,
             (s5 * r[0] + s4 * r[1] + s2 * r[2]) * k,
-        );
-        Pair {
-            acc,
-            fac,
-            r,
-            v,
-            inside: q < 2.0,
-        }
+        ];
+        (acc, fac, r, v)
     }
 }
 
@@ -303,8 +329,8 @@ impl<L: ConstitutiveLaw> Sph<L> {
             nb: Vec::new(),
             pairs: Vec::new(),
             act: Vec::new(),
-            own: Vec::new(),
             act_n: Vec::new(),
+            wslot: Vec::new(),
             h: Vec::new(),
             sigma: Vec::new(),
             d: Vec::new(),
@@ -564,7 +590,6 @@ impl<L: ConstitutiveLaw> Sph<L> {
             self.pairs.resize(total, [0.0; 4]);
             let m = nl.list.len();
             self.act.resize(m, [0; 2]);
-            self.own.resize(m, [0; 2]);
             self.act_n.resize(n, [0; 2]);
             const CHUNK: usize = 256;
             type Task<'t> = (
@@ -572,49 +597,52 @@ impl<L: ConstitutiveLaw> Sph<L> {
                 &'t mut [[f64; 4]],
                 &'t mut [[u32; 2]],
                 &'t mut [[u32; 2]],
-                &'t mut [[u32; 2]],
             );
             let mut tasks: Vec<Task> = Vec::with_capacity(n / CHUNK + 1);
             let mut rp: &mut [[f64; 4]] = &mut self.pairs;
             let mut ra: &mut [[u32; 2]] = &mut self.act;
-            let mut ro: &mut [[u32; 2]] = &mut self.own;
             let mut rn: &mut [[u32; 2]] = &mut self.act_n;
             let mut a = 0;
             while a < n {
                 let b = (a + CHUNK).min(n);
                 let (hp, tp) = rp.split_at_mut(nl.pair_off[b] - nl.pair_off[a]);
                 let (ha, ta) = ra.split_at_mut(nl.offsets[b] - nl.offsets[a]);
-                let (ho, to) = ro.split_at_mut(nl.offsets[b] - nl.offsets[a]);
                 let (hn, tn) = rn.split_at_mut(b - a);
-                tasks.push((a, hp, ha, ho, hn));
-                (rp, ra, ro, rn) = (tp, ta, to, tn);
+                tasks.push((a, hp, ha, hn));
+                (rp, ra, rn) = (tp, ta, tn);
                 a = b;
             }
-            tasks
-                .into_par_iter()
-                .for_each(|(a, pout, aout, oout, nout)| {
-                    let pbase = nl.pair_off[a];
-                    let lbase = nl.offsets[a];
-                    for (k, cnt) in nout.iter_mut().enumerate() {
-                        let i = a + k;
-                        let ai = ctx.nb[i];
-                        let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
-                        *cnt = phase1(
-                            &ctx,
-                            &ai,
-                            &nl.list[s..e],
-                            &nl.pidx[s..e],
-                            &mut aout[s - lbase..e - lbase],
-                            &mut oout[s - lbase..e - lbase],
-                            pout,
-                            pbase,
-                            fast,
-                        );
+            tasks.into_par_iter().for_each(|(a, pout, aout, nout)| {
+                let pbase = nl.pair_off[a];
+                let lbase = nl.offsets[a];
+                // Owned entries of one particle: scratch reused within the task (stays in
+                // L1 instead of a list-sized array streamed through memory).
+                let mut own: Vec<[u32; 2]> = Vec::new();
+                for (k, cnt) in nout.iter_mut().enumerate() {
+                    let i = a + k;
+                    let ai = ctx.nb[i];
+                    let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
+                    if own.len() < e - s {
+                        own.resize(e - s, [0; 2]);
                     }
-                });
+                    *cnt = phase1(
+                        &ctx,
+                        &ai,
+                        &nl.list[s..e],
+                        &nl.pidx[s..e],
+                        &mut aout[s - lbase..e - lbase],
+                        &mut own[..e - s],
+                        pout,
+                        pbase,
+                        fast,
+                    );
+                }
+            });
         }
         let pairs = &self.pairs;
         let (act, act_n) = (&self.act, &self.act_n);
+        self.wslot.resize(n, WallSlots::default());
+        let walls = &self.bounds.walls;
         let inter: u64 = (
             &mut f.x[..],
             &mut f.v[..],
@@ -623,14 +651,20 @@ impl<L: ConstitutiveLaw> Sph<L> {
             &mut self.l[..],
             &mut self.d[..],
             &mut self.nn[..],
+            &mut self.wslot[..],
         )
             .into_par_iter()
             .enumerate()
-            .map(|(i, (fx, fv, fr, fe, li, di, nni))| {
+            .map(|(i, (fx, fv, fr, fe, li, di, nni, ws))| {
                 let ai = ctx.nb[i];
-                let s = nl.offsets[i];
+                let (s, e) = (nl.offsets[i], nl.offsets[i + 1]);
                 let act = &act[s..s + act_n[i][0] as usize];
                 let sm = neighbour_sums(&ctx, act, pairs, &ai, fast);
+                // Wall-adjacent (a ghost ends its Verlet list): the wall forces from the
+                // ghost pairs, while they are in cache.
+                if e > s && nl.list[e - 1] as usize >= n {
+                    *ws = wall_slots(act, pairs, &nl.ghost_walls, walls, n, ctx.m0);
+                }
                 let (a, drho, lr, mm, cnt) = (sm.a, sm.drho, sm.lr, sm.mm, sm.cnt);
                 let lr = Matrix3::new(
                     lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8],
@@ -680,55 +714,20 @@ impl<L: ConstitutiveLaw> Sph<L> {
         if self.nl.wall_adjacent.is_empty() {
             return;
         }
-        let n = y.len();
-        let ctx = ctx!(self);
         let nl = &self.nl;
         let walls = &self.bounds.walls;
         let m0 = self.s.m0;
-        let per: Vec<[Option<WallContact>; 4]> = nl
-            .wall_adjacent
-            .par_iter()
-            .map(|&i| {
-                let i = i as usize;
-                let mut slots: [Option<WallContact>; 4] = [None; 4];
-                // Ghosts sit at the end of each list.
-                for &j in nl.of(i).iter().rev() {
-                    let j = j as usize;
-                    if j < n {
-                        break;
-                    }
-                    let mask = nl.ghost_tr[j - n].walls;
-                    if mask == 0 {
-                        continue;
-                    }
-                    let p = ctx.pair(&ctx.nb[i], j);
-                    if !p.inside {
-                        continue;
-                    }
-                    let force = p.acc * m0;
-                    let mut m = mask;
-                    while m != 0 {
-                        let w = m.trailing_zeros();
-                        m &= m - 1;
-                        let fnrm = force.dot(&walls[w as usize].normal);
-                        if let Some(slot) = slots
-                            .iter_mut()
-                            .find(|s| s.is_none() || s.is_some_and(|c| c.wall == w))
-                        {
-                            let c = slot.get_or_insert(WallContact {
-                                particle: i as u32,
-                                wall: w,
-                                ..Default::default()
-                            });
-                            c.normal_force += fnrm;
-                        }
-                    }
-                }
-                slots
+        let per = nl.wall_adjacent.iter().map(|&i| {
+            let ws = &self.wslot[i as usize];
+            (0..ws.k as usize).map(move |k| WallContact {
+                particle: i,
+                wall: ws.wall[k],
+                normal_force: ws.force[k],
+                ..Default::default()
             })
-            .collect();
+        });
         for slots in per {
-            for c in slots.into_iter().flatten() {
+            for c in slots {
                 let mut c = c;
                 let i = c.particle as usize;
                 let w = &walls[c.wall as usize];
@@ -761,6 +760,48 @@ impl<L: ConstitutiveLaw> Sph<L> {
     }
 }
 
+/// Normal forces of the walls on a wall-adjacent particle, from the ghost pairs at the end
+/// of its compacted list `act` (their acceleration is in the pair buffer: a ghost pair is
+/// owned by the real particle). Walls are taken in order of first appearance from the end
+/// of the list, at most four (a box corner has three).
+#[inline]
+fn wall_slots(
+    act: &[[u32; 2]],
+    pairs: &[[f64; 4]],
+    ghost_walls: &[u64],
+    walls: &[super::boundary::Wall],
+    n: usize,
+    m0: f64,
+) -> WallSlots {
+    let mut ws = WallSlots::default();
+    for &[j, p] in act.iter().rev() {
+        let j = j as usize;
+        if j < n {
+            break;
+        }
+        let mut m = ghost_walls[j - n];
+        if m == 0 {
+            continue;
+        }
+        let q = &pairs[p as usize];
+        let force = Vector3::new(q[0], q[1], q[2]) * m0;
+        while m != 0 {
+            let w = m.trailing_zeros();
+            m &= m - 1;
+            let fnrm = force.dot(&walls[w as usize].normal);
+            let k = ws.k as usize;
+            if let Some(s) = ws.wall[..k].iter().position(|&x| x == w) {
+                ws.force[s] += fnrm;
+            } else if k < 4 {
+                ws.wall[k] = w;
+                ws.force[k] = fnrm;
+                ws.k += 1;
+            }
+        }
+    }
+    ws
+}
+
 /// Sums over one particle's neighbour list.
 struct Sums {
     a: Vector3<f64>,
@@ -776,7 +817,7 @@ struct Sums {
 /// symmetric bit for bit (same r^2 and h_ij from either side), so a pair the owner skips
 /// is skipped by the neighbour too and its stale slot is never read.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn phase1_impl<const D: u8>(
     ctx: &Ctx,
     ai: &Nb,
@@ -801,11 +842,65 @@ fn phase1_impl<const D: u8>(
         own[ko.min(e)] = [j, p];
         ko += (inside & (p & NOT_OWNER == 0)) as usize;
     }
-    for &[j, p] in &own[..ko] {
-        let q = ctx.pair_d::<D>(ai, j as usize);
-        out[p as usize - base] = [q.acc[0], q.acc[1], q.acc[2], q.fac];
+    // Owned pairs in groups of LANES: gather the neighbours' records into lanes, run the
+    // pair arithmetic over the lanes (the compiler vectorises this loop; lane-wise IEEE
+    // operations give the same numbers as the scalar code), scatter to the pair buffer.
+    // A short last group repeats its last entry in the unused lanes, which are not stored.
+    let mut k = 0;
+    while k < ko {
+        let m = (ko - k).min(LANES);
+        let mut st = Lanes::default();
+        for l in 0..LANES {
+            let b = &ctx.nb[own[k + l.min(m - 1)][0] as usize];
+            for c in 0..3 {
+                st.x[c][l] = b.x[c];
+                st.v[c][l] = b.v[c];
+            }
+            st.h[l] = b.h;
+            st.rho[l] = b.rho;
+            for c in 0..6 {
+                st.s[c][l] = b.s[c];
+            }
+            st.c[l] = b.c;
+        }
+        let mut o = [[0.0f64; LANES]; 4];
+        for l in 0..LANES {
+            let (acc, fac, _, _) = ctx.pair_core::<D>(
+                ai,
+                &[st.x[0][l], st.x[1][l], st.x[2][l]],
+                st.h[l],
+                &[st.v[0][l], st.v[1][l], st.v[2][l]],
+                st.rho[l],
+                &[
+                    st.s[0][l], st.s[1][l], st.s[2][l], st.s[3][l], st.s[4][l], st.s[5][l],
+                ],
+                st.c[l],
+            );
+            o[0][l] = acc[0];
+            o[1][l] = acc[1];
+            o[2][l] = acc[2];
+            o[3][l] = fac;
+        }
+        for l in 0..m {
+            out[own[k + l][1] as usize - base] = [o[0][l], o[1][l], o[2][l], o[3][l]];
+        }
+        k += LANES;
     }
     [ka as u32, ko as u32]
+}
+
+/// SIMD width of the staged pair pass (8 doubles: one AVX-512 register).
+const LANES: usize = 8;
+
+/// Neighbour records of one group of owned pairs, field by field (structure of arrays).
+#[derive(Default)]
+struct Lanes {
+    x: [[f64; LANES]; 3],
+    h: [f64; LANES],
+    v: [[f64; LANES]; 3],
+    rho: [f64; LANES],
+    s: [[f64; LANES]; 6],
+    c: [f64; LANES],
 }
 
 #[inline(always)]
@@ -1041,7 +1136,110 @@ pub fn compressive(s: &Matrix3<f64>) -> bool {
 /// Clip the tensile principal stresses of a symmetric stress to zero, keeping its principal
 /// directions.
 pub fn clip_tension(s: &Matrix3<f64>) -> Matrix3<f64> {
-    let eig = nalgebra::SymmetricEigen::new(*s);
-    let l = eig.eigenvalues.map(|v| v.max(0.0));
-    eig.eigenvectors * Matrix3::from_diagonal(&l) * eig.eigenvectors.transpose()
+    let (l, v) = sym_eigen3(s);
+    let l = l.map(|x| x.max(0.0));
+    let mut out = Matrix3::zeros();
+    for a in 0..3 {
+        for b in a..3 {
+            let x = (0..3).fold(0.0, |acc, k| acc + v[(a, k)] * l[k] * v[(b, k)]);
+            out[(a, b)] = x;
+            out[(b, a)] = x;
+        }
+    }
+    out
+}
+
+/// Eigenvalues and eigenvectors (columns) of the symmetric part of a 3x3 matrix by cyclic
+/// Jacobi rotations: each rotation zeroes one off-diagonal entry and the off-diagonal norm
+/// falls quadratically, so 2-4 sweeps reach round-off (and stop there). Accurate for
+/// repeated eigenvalues too. Measured on the hopper path only about 20 % cheaper than
+/// nalgebra's general decomposition (the rotations are a chain of square roots and
+/// divisions); the tension cutoff runs it for nearly every particle of a settling bed.
+pub fn sym_eigen3(s: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
+    let mut a = [[0.0f64; 3]; 3];
+    for (i, row) in a.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = 0.5 * (s[(i, j)] + s[(j, i)]);
+        }
+    }
+    let mut v = Matrix3::<f64>::identity();
+    let norm2: f64 = a.iter().flatten().map(|x| x * x).sum();
+    for _sweep in 0..32 {
+        let off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
+        // Stop at round-off of the matrix norm (also for the zero matrix and NaN input).
+        if off.is_nan() || off <= 1e-34 * norm2 {
+            break;
+        }
+        for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let apq = a[p][q];
+            if apq == 0.0 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * apq);
+            // Smaller root of t^2 + 2 theta t - 1 = 0 (rotation angle below pi/4).
+            let t = if theta.abs() > 1e150 {
+                0.5 / theta
+            } else {
+                theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+            };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let sn = t * c;
+            let r = 3 - p - q; // the third index
+            let (arp, arq) = (a[r][p], a[r][q]);
+            a[p][p] -= t * apq;
+            a[q][q] += t * apq;
+            a[p][q] = 0.0;
+            a[q][p] = 0.0;
+            let nrp = c * arp - sn * arq;
+            let nrq = sn * arp + c * arq;
+            a[r][p] = nrp;
+            a[p][r] = nrp;
+            a[r][q] = nrq;
+            a[q][r] = nrq;
+            for k in 0..3 {
+                let (vp, vq) = (v[(k, p)], v[(k, q)]);
+                v[(k, p)] = c * vp - sn * vq;
+                v[(k, q)] = sn * vp + c * vq;
+            }
+        }
+    }
+    ([a[0][0], a[1][1], a[2][2]], v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Rotation3;
+
+    /// The Jacobi decomposition reconstructs the matrix, has orthonormal eigenvectors and
+    /// the right eigenvalues, also for a repeated eigenvalue and a diagonal input (round-off
+    /// tolerances: 1e-13 relative to the largest eigenvalue).
+    #[test]
+    fn jacobi_eigen_decomposition_is_exact_to_round_off() {
+        let r = Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        for l in [
+            [5e3, -2e3, 1e2],
+            [-1.0, 2.0, 2.0],
+            [3.0, 3.0, 3.0],
+            [0.0, 0.0, 0.0],
+        ] {
+            for rot in [r, Matrix3::identity()] {
+                let m = rot * Matrix3::from_diagonal(&Vector3::from(l)) * rot.transpose();
+                let (e, v) = sym_eigen3(&m);
+                let scale = l.iter().fold(1e-300f64, |a, x| a.max(x.abs()));
+                let back = v * Matrix3::from_diagonal(&Vector3::from(e)) * v.transpose();
+                assert!((back - m).norm() < 1e-13 * scale, "{back} vs {m}");
+                assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-13);
+                let (mut got, mut want) = (e, l);
+                got.sort_by(f64::total_cmp);
+                want.sort_by(f64::total_cmp);
+                for k in 0..3 {
+                    assert!(
+                        (got[k] - want[k]).abs() < 1e-13 * scale,
+                        "{got:?} vs {want:?}"
+                    );
+                }
+            }
+        }
+    }
 }

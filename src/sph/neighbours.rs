@@ -84,6 +84,8 @@ pub struct NeighbourList {
     pub ghost_src: Vec<u32>,
     /// Transform of each ghost.
     pub ghost_tr: Vec<Transform>,
+    /// Wall mask of each ghost (`ghost_tr[k].walls`, packed for the wall-force pass).
+    pub ghost_walls: Vec<u64>,
     /// Real particles with at least one ghost in their list.
     pub wall_adjacent: Vec<u32>,
     /// Skin added to the interaction range, m.
@@ -172,6 +174,9 @@ impl NeighbourList {
                 self.ghost_tr.push(*t);
             }
         }
+        self.ghost_walls.clear();
+        self.ghost_walls
+            .extend(self.ghost_tr.iter().map(|t| t.walls));
         self.ghost_x.clear();
         self.ghost_x.extend(
             self.ghost_src
@@ -234,6 +239,7 @@ impl NeighbourList {
                 let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
                 let mut counts = Vec::with_capacity(b - a);
                 let mut lst = Vec::with_capacity((b - a) * 64);
+                let mut ghosts: Vec<u32> = Vec::new();
                 for i in a..b {
                     let before = lst.len();
                     let xi = x[i];
@@ -252,14 +258,18 @@ impl NeighbourList {
                                 if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < rc * rc
                                     && j as usize != i
                                 {
-                                    lst.push(j);
+                                    if (j as usize) < n {
+                                        lst.push(j);
+                                    } else {
+                                        ghosts.push(j);
+                                    }
                                 }
                             }
                         }
                     }
-                    // Real neighbours first, ghosts last (stable), so wall passes can
-                    // stop at the first real one from the end.
-                    lst[before..].sort_by_key(|&j| j as usize >= n);
+                    // Real neighbours first, ghosts last (each in scan order), so wall
+                    // passes can stop at the first real one from the end.
+                    lst.append(&mut ghosts);
                     counts.push((lst.len() - before) as u32);
                 }
                 (counts, lst)
