@@ -277,6 +277,13 @@ pub fn run_cell(
             settings.dt_policy = DtPolicy::Unchecked;
             make(settings.clone())
         }),
+        // The solver caps a stored strain at the law's fitted range by default, which would
+        // erase a locked-in strain at the first step: the strain study runs with an unbounded
+        // memory, so that the cell probes the watchdog's strain limit as it did.
+        Change::Shear(_) => {
+            settings.strain_memory = crate::sph::StrainMemory::Unbounded;
+            make(settings.clone())
+        }
         _ => make(settings.clone()),
     };
     let mut solver = match solver {
