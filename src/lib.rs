@@ -5,6 +5,7 @@
 //! See `ARCHITECTURE.md` for the module map.
 #![warn(missing_docs)]
 
+pub mod air;
 pub mod calibrate;
 pub mod dem;
 pub mod law;

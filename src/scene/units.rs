@@ -65,6 +65,12 @@ dimension!(
     [("Pa", 1.0), ("kPa", 1e3), ("MPa", 1e6), ("atm", 101325.0)]
 );
 dimension!(AccelDim, "acceleration", "m/s2", [("m/s2", 1.0)]);
+dimension!(
+    ViscosityDim,
+    "dynamic viscosity",
+    "Pa s",
+    [("Pa s", 1.0), ("mPa s", 1e-3), ("uPa s", 1e-6)]
+);
 
 /// A quantity of dimension `D`, stored in SI.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,6 +104,8 @@ pub type MassRate = Quantity<MassRateDim>;
 pub type Pressure = Quantity<PressureDim>;
 /// Acceleration, m/s^2.
 pub type Accel = Quantity<AccelDim>;
+/// A dynamic viscosity (Pa s).
+pub type Viscosity = Quantity<ViscosityDim>;
 
 /// Parse "<number> <unit>" (or a bare number, SI) for dimension `D`.
 pub fn parse_quantity<D: Dimension>(s: &str) -> Result<f64, String> {

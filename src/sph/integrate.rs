@@ -119,6 +119,11 @@ impl<S: OdeState> Stepper<S> {
         self.valid.then_some(&self.k0)
     }
 
+    /// Stored rates, mutable (a coupling adds its frozen acceleration), if evaluated.
+    pub fn rates_mut(&mut self) -> Option<&mut S> {
+        self.valid.then_some(&mut self.k0)
+    }
+
     /// Install stored rates (resuming from a checkpoint).
     pub fn set_rates(&mut self, f: &S) {
         self.k0.copy_from(f);

@@ -8,6 +8,7 @@
 //! - [`integrate`]: Euler, leapfrog (default), RK4 over a generic state.
 //! - [`boundary`]: walls with mirrored ghosts, periodic axes, outflow.
 //! - [`watchdog`]: stop with a diagnosis on non-finite or runaway values.
+//! - [`coupling`]: the hook for another phase (air): an extra acceleration per step.
 //! - [`solver`]: settings and the step driver; [`bench`]: the benchmark;
 //!   [`testing`]: simple documented laws for tests and the benchmark.
 //!
@@ -16,6 +17,7 @@
 
 pub mod bench;
 pub mod boundary;
+pub mod coupling;
 pub mod equations;
 pub mod integrate;
 pub mod kernel;
@@ -25,6 +27,7 @@ pub mod solver;
 pub mod testing;
 pub mod watchdog;
 
+pub use coupling::{Coupling, CouplingInput};
 pub use boundary::{Boundaries, Outflow, OutflowRecord, Periodic, Wall, WallExtent};
 pub use equations::WallContact;
 pub use integrate::Scheme;
@@ -65,6 +68,9 @@ pub enum SphError {
         /// Time, s.
         time: f64,
     },
+    /// A coupled phase (air) failed; the message says where and why.
+    #[error("coupling: {0}")]
+    Coupling(String),
     /// The watchdog stopped the run; the checkpoint is the last good state.
     #[error("simulation unstable: {diagnosis}")]
     Unstable {

@@ -5,6 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 use super::boundary::{Boundaries, OutflowRecord};
+use super::coupling::{self, Coupling, CouplingInput};
 use super::equations::{EvalCounters, Sph, WallContact};
 use super::integrate::{OdeState, Scheme, Stepper};
 use super::kernel::Dim;
@@ -290,6 +291,10 @@ pub struct Solver<L: ConstitutiveLaw> {
     outflow: Vec<OutflowRecord>,
     n_out: u64,
     diag: Diagnostics,
+    /// Another phase acting on the IPs (air); None: nothing of it runs.
+    coupling: Option<Box<dyn Coupling>>,
+    /// The coupling's acceleration of the current step (empty without a coupling).
+    coupling_acc: Vec<Vector3<f64>>,
 }
 
 const MAX_MESSAGES: usize = 20;
@@ -378,6 +383,8 @@ impl<L: ConstitutiveLaw> Solver<L> {
             outflow: Vec::new(),
             n_out: 0,
             diag: Diagnostics::default(),
+            coupling: None,
+            coupling_acc: Vec::new(),
         };
         s.sort_and_rebuild();
         Ok(s)
@@ -560,8 +567,12 @@ impl<L: ConstitutiveLaw> Solver<L> {
             },
         };
         let dc0 = self.sph.counters.density_clamped;
-        self.stepper
-            .step(&mut self.sph, self.time, info.dt, &mut self.state)?;
+        if self.coupling.is_some() {
+            self.coupled_step(&mut info)?;
+        } else {
+            self.stepper
+                .step(&mut self.sph, self.time, info.dt, &mut self.state)?;
+        }
         self.diag.density_clamps += self.sph.counters.density_clamped - dc0;
         self.time += info.dt;
         self.step += 1;
@@ -595,6 +606,71 @@ impl<L: ConstitutiveLaw> Solver<L> {
             self.diag.t_integration += w0.elapsed().as_secs_f64() - t_eval;
         }
         Ok(info)
+    }
+
+    /// One integrator step with the coupling's acceleration held over it (see
+    /// [`coupling`]): the step is shortened to the coupling's synchronisation time, the
+    /// frozen acceleration is added to the stored rates and to every evaluation of the step,
+    /// and removed again from the rates stored at its end.
+    fn coupled_step(&mut self, info: &mut StepInfo) -> Result<(), SphError> {
+        let Some(c) = self.coupling.as_mut() else {
+            return Ok(());
+        };
+        if let Some(ts) = c.sync_time(self.time) {
+            if ts > self.time {
+                info.dt = info.dt.min(ts - self.time);
+            }
+        }
+        let mut acc = std::mem::take(&mut self.coupling_acc);
+        acc.clear();
+        acc.resize(self.state.len(), Vector3::zeros());
+        let input = CouplingInput {
+            time: self.time,
+            dt: info.dt,
+            m0: self.sph.s.m0,
+            dim: self.sph.s.dim,
+            particles: &self.state,
+            boundaries: &self.sph.bounds,
+        };
+        c.accelerations(&input, &mut acc)
+            .map_err(SphError::Coupling)?;
+        if let Some(f) = self.stepper.rates_mut() {
+            coupling::shift_rates(f, &acc, 1.0);
+        }
+        let mut sys = coupling::WithExtra {
+            sys: &mut self.sph,
+            acc: &acc,
+        };
+        let r = self
+            .stepper
+            .step(&mut sys, self.time, info.dt, &mut self.state);
+        if let Some(f) = self.stepper.rates_mut() {
+            coupling::shift_rates(f, &acc, -1.0);
+        }
+        self.coupling_acc = acc;
+        r
+    }
+
+    /// Attach a coupling to another phase (air); it acts from the next step on.
+    pub fn set_coupling(&mut self, c: Box<dyn Coupling>) {
+        self.coupling = Some(c);
+    }
+
+    /// Detach and return the coupling (e.g. to move it onto a rebuilt solver).
+    pub fn take_coupling(&mut self) -> Option<Box<dyn Coupling>> {
+        self.coupling_acc = Vec::new();
+        self.coupling.take()
+    }
+
+    /// The coupling, if any.
+    pub fn coupling(&self) -> Option<&dyn Coupling> {
+        self.coupling.as_deref()
+    }
+
+    /// The coupling's acceleration of each particle during the last step (empty without a
+    /// coupling; in the particle order of that step).
+    pub fn coupling_accelerations(&self) -> &[Vector3<f64>] {
+        &self.coupling_acc
     }
 
     /// Reflect particles that crossed a wall within its extent during the last step (they

@@ -1,0 +1,653 @@
+//! The gas phase on a staggered (MAC) grid: volume-averaged incompressible Navier-Stokes
+//! with the drag of the grains treated implicitly inside the pressure projection.
+//!
+//! Unknowns: face-normal velocities u_a on the faces normal to axis a, gauge pressure p and
+//! voidage Phi at cell centres. One gas step of length dt:
+//! 1. predictor (explicit): u* = u + dt (-(u . grad) u + nu lap u + g), first-order upwind
+//!    advection, 7-point Laplacian; ghost values by the face boundary conditions;
+//! 2. implicit drag and pressure: rho_a Phi (u' - u*)/dt = -Phi grad p - K u' + KU, with K
+//!    the drag coefficient per unit volume on the face and KU its particle-velocity moment
+//!    (both from the IPs, `super::coupling`), so u' = u~ - (Phi/a) grad p with
+//!    a = rho_a Phi / dt + K, u~ = (rho_a Phi u*/dt + KU) / a;
+//! 3. volume-averaged continuity in its mixture form: d(Phi)/dt + div(Phi u) = 0 and the
+//!    solid's d(1 - Phi)/dt + div((1 - Phi) u_p) = 0 add to div(Phi u + J) = 0, J the solid
+//!    volume flux on the faces. So the time derivative of Phi enters the right-hand side as
+//!    -div J, evaluated at the same instant as Phi (no lag, and in a closed box the
+//!    right-hand side sums to zero exactly). The pressure solves
+//!    div((Phi^2 / a) grad p) = div(Phi u~ + J) by Jacobi-preconditioned CG;
+//! 4. u' = u~ - (Phi / a) grad p.
+//!
+//! Viscous term: div(Phi tau) / Phi is approximated by mu lap u (the gradients of Phi in
+//! the viscous stress are dropped, as is usual in volume-averaged gas-solid models).
+
+use nalgebra::Vector3;
+
+use super::config::{AirConfig, FaceBc, Faces};
+use super::pcg::{self, SolveReport, SpdOperator};
+use super::AirError;
+use crate::sph::Boundaries;
+
+/// A uniform grid of n[0] x n[1] x n[2] cells of size d over [lo, lo + n d].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// Cells per axis.
+    pub n: [usize; 3],
+    /// Cell size per axis, m.
+    pub d: [f64; 3],
+    /// Lower corner, m.
+    pub lo: [f64; 3],
+}
+
+impl Grid {
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.n[0] * self.n[1] * self.n[2]
+    }
+    /// Cell volume, m^3.
+    pub fn cell_volume(&self) -> f64 {
+        self.d[0] * self.d[1] * self.d[2]
+    }
+    /// Index of cell (i, j, k).
+    #[inline]
+    pub fn cell(&self, c: [usize; 3]) -> usize {
+        c[0] + self.n[0] * (c[1] + self.n[1] * c[2])
+    }
+    /// Dimensions of the face array of component `a`.
+    #[inline]
+    pub fn fdims(&self, a: usize) -> [usize; 3] {
+        let mut m = self.n;
+        m[a] += 1;
+        m
+    }
+    /// Index of face (i, j, k) of component `a` (face i along a lies at lo + i d).
+    #[inline]
+    pub fn face(&self, a: usize, f: [usize; 3]) -> usize {
+        let m = self.fdims(a);
+        f[0] + m[0] * (f[1] + m[1] * f[2])
+    }
+    /// Number of faces of component `a`.
+    pub fn faces(&self, a: usize) -> usize {
+        let m = self.fdims(a);
+        m[0] * m[1] * m[2]
+    }
+    /// Area of a face normal to `a`.
+    pub fn area(&self, a: usize) -> f64 {
+        self.cell_volume() / self.d[a]
+    }
+    /// Position of a grid point of `set` (cell centres: None; faces of component a: Some(a)).
+    pub fn point(&self, set: Option<usize>, f: [usize; 3]) -> Vector3<f64> {
+        let mut x = Vector3::zeros();
+        for b in 0..3 {
+            let off = if set == Some(b) { 0.0 } else { 0.5 };
+            x[b] = self.lo[b] + (f[b] as f64 + off) * self.d[b];
+        }
+        x
+    }
+}
+
+/// The state and settings of the gas phase.
+#[derive(Debug, Clone)]
+pub struct Gas {
+    /// The grid.
+    pub grid: Grid,
+    /// Face velocities per component, m/s.
+    pub u: [Vec<f64>; 3],
+    /// Gauge pressure at cell centres (above the ambient), Pa.
+    pub p: Vec<f64>,
+    /// Voidage at cell centres (floored at `min_voidage`).
+    pub phi: Vec<f64>,
+    /// Interior faces closed by walls (e.g. a hopper floor), per component.
+    pub blocked: [Vec<bool>; 3],
+    /// Drag coefficient per unit volume on each face, kg/(m^3 s) (set by the coupling).
+    pub k: [Vec<f64>; 3],
+    /// Its particle-velocity moment K U_p, kg/(m^2 s^2).
+    pub ku: [Vec<f64>; 3],
+    /// Solid volume flux through each face, m/s.
+    pub js: [Vec<f64>; 3],
+    /// Gas density, kg/m^3.
+    pub rho: f64,
+    /// Dynamic viscosity, Pa s.
+    pub mu: f64,
+    /// Gravity on the gas, m/s^2 (zero when `air.gravity = false`).
+    pub gravity: Vector3<f64>,
+    /// Face boundary conditions.
+    pub faces: Faces,
+    /// Pressure-solve tolerance (relative residual) and iteration cap.
+    pub tolerance: f64,
+    /// Iteration cap.
+    pub max_iterations: usize,
+    /// Courant number of the gas step.
+    pub cfl: f64,
+    /// Cap of the gas step, s.
+    pub dt_max: f64,
+    /// Report of the last pressure solve.
+    pub last_solve: SolveReport,
+    /// Pressure solves and their iterations so far.
+    pub solves: u64,
+    /// Total CG iterations.
+    pub iterations: u64,
+}
+
+/// Offsets of the unit vectors.
+const E: [[usize; 3]; 3] = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+
+fn add(a: [usize; 3], b: [usize; 3]) -> [usize; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+impl Gas {
+    /// A gas at rest over the box [lo, hi] with the settings of `cfg`; `gravity` is the
+    /// scene's (used when `cfg.gravity`). In 2D pass a y extent of [-0.5, 0.5] m with one
+    /// cell (quantities then per metre of depth, like the IP mass).
+    pub fn new(
+        cfg: &AirConfig,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        two_d: bool,
+        gravity: Vector3<f64>,
+    ) -> Result<Self, AirError> {
+        cfg.validate()
+            .map_err(|(key, msg)| AirError::Config { key, msg })?;
+        let h = cfg.cell.si;
+        let mut n = [0usize; 3];
+        let mut d = [0.0; 3];
+        for a in 0..3 {
+            let len = hi[a] - lo[a];
+            if two_d && a == 1 {
+                n[a] = 1;
+                d[a] = len;
+                continue;
+            }
+            let m = (len / h).round();
+            if !(m >= 1.0 && (m * h - len).abs() <= 1e-6 * len) {
+                return Err(AirError::Config {
+                    key: "air.cell".into(),
+                    msg: format!(
+                        "the domain's {} extent {len} m is not a whole number of cells of {h} m",
+                        ["x", "y", "z"][a]
+                    ),
+                });
+            }
+            n[a] = m as usize;
+            d[a] = len / m;
+        }
+        let any_open = (0..6).any(|f| !cfg.faces.get(f / 2, f % 2 == 1).fixed_normal());
+        let any_inflow = (0..6).any(|f| {
+            matches!(
+                cfg.faces.get(f / 2, f % 2 == 1),
+                FaceBc::Inflow { velocity } if velocity.si != 0.0
+            )
+        });
+        if any_inflow && !any_open {
+            return Err(AirError::Config {
+                key: "air.faces".into(),
+                msg: "gas blown in needs an open face to leave by".into(),
+            });
+        }
+        let grid = Grid { n, d, lo };
+        let zf = |a: usize| vec![0.0; grid.faces(a)];
+        let mut g = Gas {
+            u: [zf(0), zf(1), zf(2)],
+            p: vec![0.0; grid.cells()],
+            phi: vec![1.0; grid.cells()],
+            blocked: [
+                vec![false; grid.faces(0)],
+                vec![false; grid.faces(1)],
+                vec![false; grid.faces(2)],
+            ],
+            k: [zf(0), zf(1), zf(2)],
+            ku: [zf(0), zf(1), zf(2)],
+            js: [zf(0), zf(1), zf(2)],
+            rho: cfg.density.si,
+            mu: cfg.viscosity.si,
+            gravity: if cfg.gravity {
+                gravity
+            } else {
+                Vector3::zeros()
+            },
+            faces: cfg.faces,
+            tolerance: cfg.tolerance,
+            max_iterations: cfg.max_iterations,
+            cfl: cfg.cfl,
+            dt_max: cfg.dt_max.si,
+            last_solve: SolveReport::default(),
+            solves: 0,
+            iterations: 0,
+            grid,
+        };
+        g.apply_normal_bc();
+        Ok(g)
+    }
+
+    /// Whether face `f` of component `a` is interior and open to the gas (carries a
+    /// momentum equation, drag and solid flux).
+    #[inline]
+    pub fn active(&self, a: usize, f: [usize; 3]) -> bool {
+        f[a] > 0 && f[a] < self.grid.n[a] && !self.blocked[a][self.grid.face(a, f)]
+    }
+
+    /// Close the interior faces that lie on an enabled, axis-aligned wall of `b` (a hopper
+    /// floor, a gate); returns the number of walls the grid could not represent (tilted or
+    /// off the grid planes). Walls on the domain's faces are the face conditions' business.
+    pub fn block_walls(&mut self, b: &Boundaries) -> usize {
+        let g = self.grid.clone();
+        for bl in self.blocked.iter_mut() {
+            bl.iter_mut().for_each(|x| *x = false);
+        }
+        let mut ignored = 0;
+        for w in b.walls.iter().filter(|w| w.enabled) {
+            let Some(a) = (0..3).find(|&a| w.normal[a].abs() > 1.0 - 1e-9) else {
+                ignored += 1;
+                continue;
+            };
+            let s = (w.point[a] - g.lo[a]) / g.d[a];
+            let k = s.round();
+            if (s - k).abs() > 0.01 {
+                ignored += 1;
+                continue;
+            }
+            let k = k as usize;
+            if k == 0 || k >= g.n[a] {
+                continue;
+            }
+            let m = g.fdims(a);
+            for j2 in 0..m[2] {
+                for j1 in 0..m[1] {
+                    for j0 in 0..m[0] {
+                        let f = [j0, j1, j2];
+                        if f[a] != k {
+                            continue;
+                        }
+                        if w.covers(&g.point(Some(a), f)) {
+                            self.blocked[a][g.face(a, f)] = true;
+                        }
+                    }
+                }
+            }
+        }
+        ignored
+    }
+
+    /// Set the normal velocity on boundary faces with a fixed one, and zero on blocked faces.
+    fn apply_normal_bc(&mut self) {
+        let g = self.grid.clone();
+        for a in 0..3 {
+            let m = g.fdims(a);
+            for j2 in 0..m[2] {
+                for j1 in 0..m[1] {
+                    for j0 in 0..m[0] {
+                        let f = [j0, j1, j2];
+                        let i = g.face(a, f);
+                        if f[a] == 0 || f[a] == g.n[a] {
+                            let hi = f[a] == g.n[a];
+                            match self.faces.get(a, hi) {
+                                FaceBc::Wall | FaceBc::Slip => self.u[a][i] = 0.0,
+                                FaceBc::Inflow { velocity } => {
+                                    self.u[a][i] = if hi { -velocity.si } else { velocity.si }
+                                }
+                                FaceBc::Open { .. } => {}
+                            }
+                        } else if self.blocked[a][i] {
+                            self.u[a][i] = 0.0;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Velocity of component `a` at face `f` displaced by one along axis `b` (`up`), with the
+    /// ghost value of the boundary condition where that leaves the grid (only for b != a).
+    #[inline]
+    fn nb(&self, a: usize, f: [usize; 3], b: usize, up: bool) -> f64 {
+        let g = &self.grid;
+        let here = self.u[a][g.face(a, f)];
+        let mut q = f;
+        if up {
+            if q[b] + 1 >= g.fdims(a)[b] {
+                return self.ghost(a, b, true, here);
+            }
+            q[b] += 1;
+        } else {
+            if q[b] == 0 {
+                return self.ghost(a, b, false, here);
+            }
+            q[b] -= 1;
+        }
+        self.u[a][g.face(a, q)]
+    }
+
+    /// Ghost of tangential component `a` across the domain face normal to `b`.
+    #[inline]
+    fn ghost(&self, _a: usize, b: usize, hi: bool, inside: f64) -> f64 {
+        match self.faces.get(b, hi) {
+            FaceBc::Wall | FaceBc::Inflow { .. } => -inside,
+            FaceBc::Slip | FaceBc::Open { .. } => inside,
+        }
+    }
+
+    /// Voidage on a face (mean of its two cells; the adjacent cell on the boundary).
+    #[inline]
+    pub fn phi_face(&self, a: usize, f: [usize; 3]) -> f64 {
+        let g = &self.grid;
+        let mut lo = f;
+        let hi_ok = f[a] < g.n[a];
+        if f[a] == 0 {
+            return self.phi[g.cell(f)];
+        }
+        lo[a] -= 1;
+        if !hi_ok {
+            return self.phi[g.cell(lo)];
+        }
+        0.5 * (self.phi[g.cell(lo)] + self.phi[g.cell(f)])
+    }
+
+    /// The largest stable gas step: advective and viscous limit of the explicit predictor
+    /// with Courant number `cfl`, capped at `dt_max`.
+    pub fn stable_dt(&self) -> f64 {
+        let nu = self.mu / self.rho;
+        let mut rate = 0.0;
+        for a in 0..3 {
+            let um = self.u[a].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if self.grid.n[a] > 1 {
+                rate += um / self.grid.d[a] + 2.0 * nu / (self.grid.d[a] * self.grid.d[a]);
+            }
+        }
+        if rate > 0.0 {
+            (self.cfl / rate).min(self.dt_max)
+        } else {
+            self.dt_max
+        }
+    }
+
+    /// One gas step of `dt` with the drag fields `k`, `ku` and solid flux `js` already set.
+    pub fn step(&mut self, dt: f64) -> Result<SolveReport, AirError> {
+        let g = self.grid.clone();
+        let nu = self.mu / self.rho;
+        // 1. Predictor on interior faces.
+        let mut us: [Vec<f64>; 3] = self.u.clone();
+        for a in 0..3 {
+            let m = g.fdims(a);
+            for j2 in 0..m[2] {
+                for j1 in 0..m[1] {
+                    for j0 in 0..m[0] {
+                        let f = [j0, j1, j2];
+                        if !self.active(a, f) {
+                            continue;
+                        }
+                        let i = g.face(a, f);
+                        let u = self.u[a][i];
+                        let mut adv = 0.0;
+                        let mut lap = 0.0;
+                        let mut cm = f;
+                        cm[a] -= 1;
+                        for b in 0..3 {
+                            let (dm, dp) = if b == a || g.n[b] > 1 {
+                                (self.nb(a, f, b, false), self.nb(a, f, b, true))
+                            } else {
+                                // A single layer of cells across b: no variation along b.
+                                (u, u)
+                            };
+                            let db = g.d[b];
+                            let vel = if b == a {
+                                u
+                            } else {
+                                0.25 * (self.u[b][g.face(b, cm)]
+                                    + self.u[b][g.face(b, add(cm, E[b]))]
+                                    + self.u[b][g.face(b, f)]
+                                    + self.u[b][g.face(b, add(f, E[b]))])
+                            };
+                            adv += if vel > 0.0 {
+                                vel * (u - dm) / db
+                            } else {
+                                vel * (dp - u) / db
+                            };
+                            lap += (dp - 2.0 * u + dm) / (db * db);
+                        }
+                        us[a][i] = u + dt * (-adv + nu * lap + self.gravity[a]);
+                    }
+                }
+            }
+            // Open boundary faces: zero normal gradient of the predicted velocity.
+            for hi in [false, true] {
+                if self.faces.get(a, hi).fixed_normal() || g.n[a] < 2 {
+                    continue;
+                }
+                let (kb, ki) = if hi { (g.n[a], g.n[a] - 1) } else { (0, 1) };
+                for j2 in 0..m[2] {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            let f = [j0, j1, j2];
+                            if f[a] != kb {
+                                continue;
+                            }
+                            let mut fi = f;
+                            fi[a] = ki;
+                            us[a][g.face(a, f)] = us[a][g.face(a, fi)];
+                        }
+                    }
+                }
+            }
+        }
+        // 2. Implicit drag: u~ and the face coefficients c = Phi^2 / a, Phi / a.
+        let mut ut: [Vec<f64>; 3] = us;
+        let mut cf: [Vec<f64>; 3] = [
+            vec![0.0; g.faces(0)],
+            vec![0.0; g.faces(1)],
+            vec![0.0; g.faces(2)],
+        ];
+        let mut pa: [Vec<f64>; 3] = cf.clone();
+        for a in 0..3 {
+            let m = g.fdims(a);
+            for j2 in 0..m[2] {
+                for j1 in 0..m[1] {
+                    for j0 in 0..m[0] {
+                        let f = [j0, j1, j2];
+                        let i = g.face(a, f);
+                        let boundary = f[a] == 0 || f[a] == g.n[a];
+                        let open = boundary && !self.faces.get(a, f[a] == g.n[a]).fixed_normal();
+                        if !(self.active(a, f) || open) {
+                            continue;
+                        }
+                        let ph = self.phi_face(a, f);
+                        let r = self.rho * ph / dt;
+                        let aa = r + self.k[a][i];
+                        ut[a][i] = (r * ut[a][i] + self.ku[a][i]) / aa;
+                        cf[a][i] = ph * ph / aa;
+                        pa[a][i] = ph / aa;
+                    }
+                }
+            }
+        }
+        // 3. Pressure: L p = b, L p = sum_nb (A c / d)(p_c - p_nb) + sum_open (2 A c / d) p_c.
+        let mut rhs = vec![0.0; g.cells()];
+        let mut diag = vec![0.0; g.cells()];
+        for k2 in 0..g.n[2] {
+            for k1 in 0..g.n[1] {
+                for k0 in 0..g.n[0] {
+                    let c = [k0, k1, k2];
+                    let ci = g.cell(c);
+                    let mut div = 0.0;
+                    for a in 0..3 {
+                        let area = g.area(a);
+                        for (s, f) in [(-1.0, c), (1.0, add(c, E[a]))] {
+                            let fi = g.face(a, f);
+                            let flux = self.phi_face(a, f) * ut[a][fi] + self.js[a][fi];
+                            div += s * area * flux;
+                            let boundary = f[a] == 0 || f[a] == g.n[a];
+                            if boundary {
+                                if let FaceBc::Open { pressure } =
+                                    self.faces.get(a, f[a] == g.n[a])
+                                {
+                                    let w = 2.0 * area * cf[a][fi] / g.d[a];
+                                    diag[ci] += w;
+                                    rhs[ci] += w * pressure.si;
+                                }
+                            } else {
+                                diag[ci] += area * cf[a][fi] / g.d[a];
+                            }
+                        }
+                    }
+                    rhs[ci] -= div;
+                }
+            }
+        }
+        let singular = (0..6).all(|f| self.faces.get(f / 2, f % 2 == 1).fixed_normal());
+        let op = Poisson {
+            g: &g,
+            cf: &cf,
+            diag: &diag,
+            singular,
+        };
+        let rep = pcg::solve(&op, &rhs, &mut self.p, self.tolerance, self.max_iterations);
+        self.solves += 1;
+        self.iterations += rep.iterations as u64;
+        self.last_solve = rep;
+        if !rep.converged {
+            return Err(AirError::Solver(format!(
+                "pressure CG did not reach the relative residual {:.1e} in {} iterations (at {:.2e})",
+                self.tolerance, rep.iterations, rep.relative_residual
+            )));
+        }
+        // 4. Correction.
+        for a in 0..3 {
+            let m = g.fdims(a);
+            for j2 in 0..m[2] {
+                for j1 in 0..m[1] {
+                    for j0 in 0..m[0] {
+                        let f = [j0, j1, j2];
+                        let i = g.face(a, f);
+                        if pa[a][i] == 0.0 {
+                            continue;
+                        }
+                        let gp = self.grad_p(a, f);
+                        self.u[a][i] = ut[a][i] - pa[a][i] * gp;
+                    }
+                }
+            }
+        }
+        self.apply_normal_bc();
+        Ok(rep)
+    }
+
+    /// Pressure gradient along `a` on face `f` (interior: centred difference; open
+    /// boundary: against the reservoir half a cell away; fixed faces: 0), Pa/m.
+    pub fn grad_p(&self, a: usize, f: [usize; 3]) -> f64 {
+        let g = &self.grid;
+        let d = g.d[a];
+        if f[a] == 0 || f[a] == g.n[a] {
+            let hi = f[a] == g.n[a];
+            return match self.faces.get(a, hi) {
+                FaceBc::Open { pressure } => {
+                    let mut c = f;
+                    if hi {
+                        c[a] -= 1;
+                        (pressure.si - self.p[g.cell(c)]) / (0.5 * d)
+                    } else {
+                        (self.p[g.cell(c)] - pressure.si) / (0.5 * d)
+                    }
+                }
+                _ => 0.0,
+            };
+        }
+        if self.blocked[a][g.face(a, f)] {
+            return 0.0;
+        }
+        let mut lo = f;
+        lo[a] -= 1;
+        (self.p[g.cell(f)] - self.p[g.cell(lo)]) / d
+    }
+
+    /// Divergence of the volume flux Phi u + J in each cell, 1/s (zero for an exactly
+    /// projected field).
+    pub fn divergence(&self) -> Vec<f64> {
+        let g = &self.grid;
+        let mut div = vec![0.0; g.cells()];
+        for k2 in 0..g.n[2] {
+            for k1 in 0..g.n[1] {
+                for k0 in 0..g.n[0] {
+                    let c = [k0, k1, k2];
+                    let mut s = 0.0;
+                    for a in 0..3 {
+                        for (sg, f) in [(-1.0, c), (1.0, add(c, E[a]))] {
+                            let fi = g.face(a, f);
+                            s += sg
+                                * g.area(a)
+                                * (self.phi_face(a, f) * self.u[a][fi] + self.js[a][fi]);
+                        }
+                    }
+                    div[g.cell(c)] = s / g.cell_volume();
+                }
+            }
+        }
+        div
+    }
+
+    /// Gas momentum sum over interior faces of rho_a Phi_f u V (kg m/s).
+    pub fn momentum(&self) -> Vector3<f64> {
+        let g = &self.grid;
+        let mut m = Vector3::zeros();
+        for a in 0..3 {
+            let fd = g.fdims(a);
+            for j2 in 0..fd[2] {
+                for j1 in 0..fd[1] {
+                    for j0 in 0..fd[0] {
+                        let f = [j0, j1, j2];
+                        if self.active(a, f) {
+                            m[a] += self.rho
+                                * self.phi_face(a, f)
+                                * self.u[a][g.face(a, f)]
+                                * g.cell_volume();
+                        }
+                    }
+                }
+            }
+        }
+        m
+    }
+}
+
+/// The pressure operator as a matrix-free SPD operator.
+struct Poisson<'a> {
+    g: &'a Grid,
+    cf: &'a [Vec<f64>; 3],
+    diag: &'a [f64],
+    singular: bool,
+}
+
+impl SpdOperator for Poisson<'_> {
+    fn len(&self) -> usize {
+        self.g.cells()
+    }
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let g = self.g;
+        for k2 in 0..g.n[2] {
+            for k1 in 0..g.n[1] {
+                for k0 in 0..g.n[0] {
+                    let c = [k0, k1, k2];
+                    let ci = g.cell(c);
+                    let mut s = self.diag[ci] * x[ci];
+                    for a in 0..3 {
+                        let w = g.area(a) / g.d[a];
+                        if c[a] > 0 {
+                            let mut o = c;
+                            o[a] -= 1;
+                            s -= w * self.cf[a][g.face(a, c)] * x[g.cell(o)];
+                        }
+                        if c[a] + 1 < g.n[a] {
+                            let o = add(c, E[a]);
+                            s -= w * self.cf[a][g.face(a, o)] * x[g.cell(o)];
+                        }
+                    }
+                    y[ci] = s;
+                }
+            }
+        }
+    }
+    fn diagonal(&self, d: &mut [f64]) {
+        d.copy_from_slice(self.diag);
+    }
+    fn singular(&self) -> bool {
+        self.singular
+    }
+}

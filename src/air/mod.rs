@@ -1,0 +1,40 @@
+//! The air phase (PHYSICS.md section 6): a finite-difference gas on a fixed staggered grid,
+//! two-way coupled to the SPH particles by the drag law of Eq. 12 and the air-pressure
+//! gradient. Only a scene with `physics.air = true` builds any of it.
+//!
+//! - [`config`]: the `[air]` table ([`AirConfig`]), voidage functions, face conditions.
+//! - [`drag`]: the drag law (pure), terminal and minimum-fluidisation slip by root finding.
+//! - [`gas`]: the MAC grid and the volume-averaged incompressible Navier-Stokes step with
+//!   implicit drag and a pressure projection.
+//! - [`pcg`]: Jacobi-preconditioned conjugate gradients.
+//! - [`coupling`]: [`AirCoupling`], the [`crate::sph::Coupling`] that ties both phases.
+//!
+//! User documentation: `docs/air.md`.
+
+pub mod config;
+pub mod coupling;
+pub mod drag;
+pub mod gas;
+pub mod pcg;
+
+pub use config::{AirConfig, FaceBc, Faces, VoidageFunction};
+pub use coupling::{AirCoupling, AirStats};
+pub use drag::DragLaw;
+pub use gas::{Gas, Grid};
+pub use pcg::SolveReport;
+
+/// Errors of the air phase.
+#[derive(Debug, thiserror::Error)]
+pub enum AirError {
+    /// A setting is unusable; `key` is the scene key.
+    #[error("`{key}`: {msg}")]
+    Config {
+        /// Scene key (e.g. `air.cell`).
+        key: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// The gas solver failed (pressure solve not converged, non-finite field).
+    #[error("air solver: {0}")]
+    Solver(String),
+}
