@@ -221,6 +221,40 @@ impl AirConfig {
         }
     }
 
+    /// Cells per axis and cell size for the box [lo, hi] (in 2D the y axis is one cell of
+    /// the whole extent); each other axis must be a whole number of cells (1e-6 relative).
+    pub fn cells(
+        &self,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        two_d: bool,
+    ) -> Result<([usize; 3], [f64; 3]), (String, String)> {
+        let h = self.cell.si;
+        let mut n = [0usize; 3];
+        let mut d = [0.0; 3];
+        for a in 0..3 {
+            let len = hi[a] - lo[a];
+            if two_d && a == 1 {
+                n[a] = 1;
+                d[a] = len;
+                continue;
+            }
+            let m = (len / h).round();
+            if !(m >= 1.0 && (m * h - len).abs() <= 1e-6 * len) {
+                return Err((
+                    "air.cell".into(),
+                    format!(
+                        "the domain's {} extent {len} m is not a whole number of cells of {h} m",
+                        ["x", "y", "z"][a]
+                    ),
+                ));
+            }
+            n[a] = m as usize;
+            d[a] = len / m;
+        }
+        Ok((n, d))
+    }
+
     /// Check every field; the error names the key (`air.<field>`) and what is allowed.
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn validate(&self) -> Result<(), (String, String)> {

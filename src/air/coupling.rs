@@ -467,3 +467,32 @@ impl Coupling for AirCoupling {
         })
     }
 }
+
+impl AirCoupling {
+    /// The coupling a scene asks for: None unless `physics.air = true` (then the `[air]`
+    /// table is required; validation checked it). The gas box is the scene's domain box.
+    pub fn for_scene(scene: &crate::scene::Scene) -> Result<Option<Self>, AirError> {
+        if !scene.physics.air {
+            return Ok(None);
+        }
+        let cfg = scene.air.as_ref().ok_or_else(|| AirError::Config {
+            key: "air".into(),
+            msg: "physics.air = true needs an [air] table".into(),
+        })?;
+        let si = |v: &[crate::scene::units::Length; 3]| [v[0].si, v[1].si, v[2].si];
+        let dim = match scene.domain.dimension {
+            crate::scene::Dimensionality::TwoD => Dim::Two,
+            _ => Dim::Three,
+        };
+        AirCoupling::new(
+            cfg,
+            si(&scene.domain.min),
+            si(&scene.domain.max),
+            dim,
+            Vector3::from(scene.domain.gravity),
+            scene.grains.diameter.si,
+            scene.grains.density.si,
+        )
+        .map(Some)
+    }
+}

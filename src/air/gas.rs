@@ -148,29 +148,9 @@ impl Gas {
     ) -> Result<Self, AirError> {
         cfg.validate()
             .map_err(|(key, msg)| AirError::Config { key, msg })?;
-        let h = cfg.cell.si;
-        let mut n = [0usize; 3];
-        let mut d = [0.0; 3];
-        for a in 0..3 {
-            let len = hi[a] - lo[a];
-            if two_d && a == 1 {
-                n[a] = 1;
-                d[a] = len;
-                continue;
-            }
-            let m = (len / h).round();
-            if !(m >= 1.0 && (m * h - len).abs() <= 1e-6 * len) {
-                return Err(AirError::Config {
-                    key: "air.cell".into(),
-                    msg: format!(
-                        "the domain's {} extent {len} m is not a whole number of cells of {h} m",
-                        ["x", "y", "z"][a]
-                    ),
-                });
-            }
-            n[a] = m as usize;
-            d[a] = len / m;
-        }
+        let (n, d) = cfg
+            .cells(lo, hi, two_d)
+            .map_err(|(key, msg)| AirError::Config { key, msg })?;
         let any_open = (0..6).any(|f| !cfg.faces.get(f / 2, f % 2 == 1).fixed_normal());
         let any_inflow = (0..6).any(|f| {
             matches!(

@@ -129,12 +129,6 @@ fn build_law(l: &LoadedScene) -> Result<YuuUmekage, RunError> {
 /// Build particles, boundaries and settings for a loaded scene.
 pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     let s = &loaded.scene;
-    if s.physics.air {
-        return Err(RunError::Unsupported {
-            key: "physics.air".into(),
-            msg: "air coupling is not implemented yet; run with physics.air = false".into(),
-        });
-    }
     if let Some(p) = &s.solver.preset {
         return Err(RunError::Unsupported {
             key: "solver.preset".into(),
@@ -835,6 +829,15 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
     };
 
+    // Air (only when the scene asks): the gas starts at rest, also on a resumed run.
+    if let Some(c) = crate::air::AirCoupling::for_scene(&scene).map_err(|e| {
+        RunError::Unsupported {
+            key: "air".into(),
+            msg: e.to_string(),
+        }
+    })? {
+        solver.set_coupling(Box::new(c));
+    }
     let base = if rs.segment == 0 {
         out.join(&scene.name)
     } else {
@@ -1003,8 +1006,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 c.rates = None;
                 c.build = None;
                 c.d_prev.resize(n, Matrix3::zeros());
+                let air = solver.take_coupling();
                 solver =
                     Solver::from_checkpoint(c, st.law, st.boundaries.clone(), st.settings.clone())?;
+                if let Some(a) = air {
+                    solver.set_coupling(a);
+                }
             }
             if last_draw.elapsed().as_secs_f64() > 0.25 {
                 last_draw = std::time::Instant::now();
@@ -1100,8 +1107,16 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             "checkpoint": ck_path.display().to_string(),
         },
     });
+    if let Some(c) = solver.coupling() {
+        summary["air"] = c.report();
+    }
     // Discharge history (CSV) and hopper measurements.
     if let Some((_, zf, x_min, x_max, xc, w)) = &slit {
+        // Width of the falling stream against depth below the slit (final state).
+        let p = solver.particles();
+        let half = 0.5 * (x_max - x_min);
+        summary["stream"] = json!({"time_s": t_end, "band_m": 2.0 * h0, "slices":
+            measure::stream_width(&p.x, &p.v, *zf, *xc, half, 2.0 * h0, 0.05, 3, h0)});
         let csv_path = out.join("discharge.csv");
         let mut csv = String::from("time_s,discharged_kg\n");
         for (t, m) in &rs.discharge {

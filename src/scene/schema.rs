@@ -1,7 +1,7 @@
 //! The typed scene file. Every table rejects unknown keys; quantities accept units
 //! (see [`super::units`]). Defaults are the paper's where it gives one, else PHYSICS.md's.
 
-use super::units::{Density, Length, MassRate, Pressure, Speed, Time};
+use super::units::{Density, Length, MassRate, Speed, Time};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -396,39 +396,5 @@ impl Default for Output {
     }
 }
 
-/// Voidage function of the drag law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum Voidage {
-    /// Wen-Yu: xi = Phi^-2.65.
-    #[default]
-    WenYu,
-    /// Di Felice (1994).
-    DiFelice,
-}
-
-/// Gas-phase settings.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct Air {
-    /// Ambient pressure.
-    pub pressure: Pressure,
-    /// Grid cell size (1.25 mm in the paper's hopper).
-    pub cell: Length,
-    /// Air density.
-    #[serde(default = "default_air_density")]
-    pub density: Density,
-    /// Dynamic viscosity, Pa s.
-    #[serde(default = "default_air_viscosity")]
-    pub viscosity: f64,
-    /// Voidage function.
-    #[serde(default)]
-    pub voidage: Voidage,
-}
-
-fn default_air_density() -> Density {
-    Density::new(1.205)
-}
-fn default_air_viscosity() -> f64 {
-    1.81e-5
-}
+/// Gas-phase settings: the `[air]` table, defined with the air phase.
+pub use crate::air::AirConfig as Air;

@@ -198,8 +198,10 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
         ));
     }
     if let Some(a) = &s.air {
-        positive("air.cell", a.cell.si)?;
-        positive("air.viscosity", a.viscosity)?;
+        let (lo, hi) = (si3(&s.domain.min), si3(&s.domain.max));
+        a.validate()
+            .and_then(|_| a.cells(lo, hi, s.domain.dimension == Dimensionality::TwoD))
+            .map_err(|(key, msg)| bad(&key, msg))?;
     }
     if !(s.solver.courant > 0.0 && s.solver.courant <= 2.0) {
         return Err(bad(
