@@ -156,7 +156,7 @@ pub struct AirConfig {
     /// Upper bound of the gas step.
     #[serde(default = "dt_max")]
     pub dt_max: Time,
-    /// Relative residual at which the pressure solve (Jacobi-preconditioned CG) stops.
+    /// Relative residual at which the pressure solve (MIC(0)-preconditioned CG) stops.
     #[serde(default = "tolerance")]
     pub tolerance: f64,
     /// Iteration cap of the pressure solve (a solve that hits it is an error).

@@ -14,7 +14,7 @@
 //!    volume flux on the faces. So the time derivative of Phi enters the right-hand side as
 //!    -div J, evaluated at the same instant as Phi (no lag, and in a closed box the
 //!    right-hand side sums to zero exactly). The pressure solves
-//!    div((Phi^2 / a) grad p) = div(Phi u~ + J) by Jacobi-preconditioned CG;
+//!    div((Phi^2 / a) grad p) = div(Phi u~ + J) by CG preconditioned with modified incomplete Cholesky, MIC(0);
 //! 4. u' = u~ - (Phi / a) grad p.
 //!
 //! Viscous term: div(Phi tau) / Phi is approximated by mu lap u (the gradients of Phi in
@@ -473,12 +473,14 @@ impl Gas {
             }
         }
         let singular = (0..6).all(|f| self.faces.get(f / 2, f % 2 == 1).fixed_normal());
-        let op = Poisson {
+        let mut op = Poisson {
             g: &g,
             cf: &cf,
             diag: &diag,
             singular,
+            mic: vec![],
         };
+        op.factor();
         let rep = pcg::solve(&op, &rhs, &mut self.p, self.tolerance, self.max_iterations);
         self.solves += 1;
         self.iterations += rep.iterations as u64;
@@ -587,12 +589,59 @@ impl Gas {
     }
 }
 
-/// The pressure operator as a matrix-free SPD operator.
+/// The pressure operator as a matrix-free SPD operator, preconditioned by MIC(0).
 struct Poisson<'a> {
     g: &'a Grid,
     cf: &'a [Vec<f64>; 3],
     diag: &'a [f64],
     singular: bool,
+    /// 1 / sqrt(e_c) of the modified incomplete Cholesky factor (Bridson 2008, ch. 4).
+    mic: Vec<f64>,
+}
+
+impl Poisson<'_> {
+    /// Off-diagonal A(c, c + e_a) (<= 0), or 0 past the grid.
+    #[inline]
+    fn off(&self, a: usize, c: [usize; 3]) -> f64 {
+        let g = self.g;
+        if c[a] + 1 >= g.n[a] {
+            return 0.0;
+        }
+        -(g.area(a) / g.d[a]) * self.cf[a][g.face(a, add(c, E[a]))]
+    }
+
+    /// The MIC(0) factor, tau = 0.97, with a safety fallback to the diagonal.
+    fn factor(&mut self) {
+        let g = self.g;
+        let (tau, sigma) = (0.97, 0.25);
+        let mut pc = vec![0.0; g.cells()];
+        for k2 in 0..g.n[2] {
+            for k1 in 0..g.n[1] {
+                for k0 in 0..g.n[0] {
+                    let c = [k0, k1, k2];
+                    let ci = g.cell(c);
+                    let mut e = self.diag[ci];
+                    for a in 0..3 {
+                        if c[a] == 0 {
+                            continue;
+                        }
+                        let mut m = c;
+                        m[a] -= 1;
+                        let pm = pc[g.cell(m)];
+                        let am = self.off(a, m);
+                        e -= (am * pm).powi(2);
+                        let others: f64 = (0..3).filter(|&b| b != a).map(|b| self.off(b, m)).sum();
+                        e -= tau * am * others * pm * pm;
+                    }
+                    if e < sigma * self.diag[ci] {
+                        e = self.diag[ci];
+                    }
+                    pc[ci] = if e > 0.0 { 1.0 / e.sqrt() } else { 0.0 };
+                }
+            }
+        }
+        self.mic = pc;
+    }
 }
 
 impl SpdOperator for Poisson<'_> {
@@ -626,6 +675,51 @@ impl SpdOperator for Poisson<'_> {
     }
     fn diagonal(&self, d: &mut [f64]) {
         d.copy_from_slice(self.diag);
+    }
+    fn precondition(&self, r: &[f64], dinv: &[f64], z: &mut [f64]) {
+        if self.mic.len() != r.len() {
+            for ((z, r), d) in z.iter_mut().zip(r).zip(dinv) {
+                *z = r * d;
+            }
+            return;
+        }
+        let g = self.g;
+        // Forward: L q = r, L = (E - lower) with E = 1 / mic.
+        for k2 in 0..g.n[2] {
+            for k1 in 0..g.n[1] {
+                for k0 in 0..g.n[0] {
+                    let c = [k0, k1, k2];
+                    let ci = g.cell(c);
+                    let mut t = r[ci];
+                    for a in 0..3 {
+                        if c[a] > 0 {
+                            let mut m = c;
+                            m[a] -= 1;
+                            let mi = g.cell(m);
+                            t -= self.off(a, m) * self.mic[mi] * z[mi];
+                        }
+                    }
+                    z[ci] = t * self.mic[ci];
+                }
+            }
+        }
+        // Backward: L^T z = q.
+        for k2 in (0..g.n[2]).rev() {
+            for k1 in (0..g.n[1]).rev() {
+                for k0 in (0..g.n[0]).rev() {
+                    let c = [k0, k1, k2];
+                    let ci = g.cell(c);
+                    let mut t = z[ci];
+                    for a in 0..3 {
+                        if c[a] + 1 < g.n[a] {
+                            let pi = g.cell(add(c, E[a]));
+                            t -= self.off(a, c) * self.mic[ci] * z[pi];
+                        }
+                    }
+                    z[ci] = t * self.mic[ci];
+                }
+            }
+        }
     }
     fn singular(&self) -> bool {
         self.singular

@@ -6,7 +6,7 @@
 //! - [`drag`]: the drag law (pure), terminal and minimum-fluidisation slip by root finding.
 //! - [`gas`]: the MAC grid and the volume-averaged incompressible Navier-Stokes step with
 //!   implicit drag and a pressure projection.
-//! - [`pcg`]: Jacobi-preconditioned conjugate gradients.
+//! - [`pcg`]: preconditioned conjugate gradients (Jacobi default, MIC(0) for the pressure).
 //! - [`coupling`]: [`AirCoupling`], the [`crate::sph::Coupling`] that ties both phases.
 //!
 //! User documentation: `docs/air.md`.

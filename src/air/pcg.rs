@@ -1,5 +1,6 @@
-//! Jacobi-preconditioned conjugate gradients for a symmetric positive (semi-)definite
-//! operator given matrix-free.
+//! Preconditioned conjugate gradients for a symmetric positive (semi-)definite operator
+//! given matrix-free. The preconditioner is the operator's own (`SpdOperator::precondition`;
+//! default Jacobi; the gas pressure uses modified incomplete Cholesky, MIC(0)).
 
 /// A symmetric positive (semi-)definite linear operator.
 pub trait SpdOperator {
@@ -13,6 +14,13 @@ pub trait SpdOperator {
     fn apply(&self, x: &[f64], y: &mut [f64]);
     /// The diagonal of A (for the Jacobi preconditioner), positive.
     fn diagonal(&self, d: &mut [f64]);
+    /// z = M^-1 r for a symmetric positive definite preconditioner M; `dinv` is the inverse
+    /// diagonal. Default: Jacobi, z = dinv r.
+    fn precondition(&self, r: &[f64], dinv: &[f64], z: &mut [f64]) {
+        for ((z, r), d) in z.iter_mut().zip(r).zip(dinv) {
+            *z = r * d;
+        }
+    }
     /// Whether A is singular with the constant vector as its null space (a closed box:
     /// pure Neumann). Then the right-hand side is projected onto the range and the
     /// solution fixed to zero mean.
@@ -72,7 +80,8 @@ pub fn solve<A: SpdOperator>(
     for i in 0..n {
         r[i] = b[i] - r[i];
     }
-    let mut z: Vec<f64> = r.iter().zip(&dinv).map(|(r, d)| r * d).collect();
+    let mut z = vec![0.0; n];
+    a.precondition(&r, &dinv, &mut z);
     if singular {
         remove_mean(&mut z);
     }
@@ -92,9 +101,7 @@ pub fn solve<A: SpdOperator>(
             x[i] += alpha * p[i];
             r[i] -= alpha * q[i];
         }
-        for i in 0..n {
-            z[i] = r[i] * dinv[i];
-        }
+        a.precondition(&r, &dinv, &mut z);
         if singular {
             remove_mean(&mut z);
         }
