@@ -399,6 +399,11 @@ impl AirCoupling {
         (i < self.has_force.len() && self.has_force[i]).then(|| (self.f_drag[i], self.f_press[i]))
     }
 
+    /// Whether the interval is over at `time` (to round-off of the summed SPH steps).
+    fn interval_over(&self, time: f64) -> bool {
+        time >= self.t_b - 1e-9 * (self.t_b - self.t_a)
+    }
+
     /// End of the current gas interval, s.
     pub fn interval_end(&self) -> f64 {
         self.t_b
@@ -407,7 +412,7 @@ impl AirCoupling {
 
 impl Coupling for AirCoupling {
     fn sync_time(&self, time: f64) -> Option<f64> {
-        (self.started && time < self.t_b).then_some(self.t_b)
+        (self.started && !self.interval_over(time)).then_some(self.t_b)
     }
 
     fn accelerations(
@@ -417,7 +422,7 @@ impl Coupling for AirCoupling {
     ) -> Result<(), String> {
         let t0 = Instant::now();
         // A new interval when the last one is over (to round-off of the summed steps).
-        if !self.started || input.time >= self.t_b - 1e-9 * input.dt {
+        if !self.started || self.interval_over(input.time) {
             self.exchange(input)?;
         }
         let p = input.particles;

@@ -478,6 +478,8 @@ impl Gas {
             cf: &cf,
             diag: &diag,
             singular,
+            offs: [vec![], vec![], vec![]],
+            stride: [1, 1, 1],
             mic: vec![],
         };
         op.factor();
@@ -595,26 +597,38 @@ struct Poisson<'a> {
     cf: &'a [Vec<f64>; 3],
     diag: &'a [f64],
     singular: bool,
+    /// Off-diagonals A(c, c + e_a) <= 0 per axis (0 past the grid), flat by cell.
+    offs: [Vec<f64>; 3],
+    /// Flat-index strides per axis.
+    stride: [usize; 3],
     /// 1 / sqrt(e_c) of the modified incomplete Cholesky factor (Bridson 2008, ch. 4).
     mic: Vec<f64>,
 }
 
 impl Poisson<'_> {
-    /// Off-diagonal A(c, c + e_a) (<= 0), or 0 past the grid.
-    #[inline]
-    fn off(&self, a: usize, c: [usize; 3]) -> f64 {
-        let g = self.g;
-        if c[a] + 1 >= g.n[a] {
-            return 0.0;
-        }
-        -(g.area(a) / g.d[a]) * self.cf[a][g.face(a, add(c, E[a]))]
-    }
-
-    /// The MIC(0) factor, tau = 0.97, with a safety fallback to the diagonal.
+    /// Off-diagonals and the MIC(0) factor, tau = 0.97, with a safety fallback to the
+    /// diagonal where the factor would lose positivity.
     fn factor(&mut self) {
         let g = self.g;
+        let n = g.cells();
+        self.stride = [1, g.n[0], g.n[0] * g.n[1]];
+        for a in 0..3 {
+            let w = g.area(a) / g.d[a];
+            let mut o = vec![0.0; n];
+            for k2 in 0..g.n[2] {
+                for k1 in 0..g.n[1] {
+                    for k0 in 0..g.n[0] {
+                        let c = [k0, k1, k2];
+                        if c[a] + 1 < g.n[a] {
+                            o[g.cell(c)] = -w * self.cf[a][g.face(a, add(c, E[a]))];
+                        }
+                    }
+                }
+            }
+            self.offs[a] = o;
+        }
         let (tau, sigma) = (0.97, 0.25);
-        let mut pc = vec![0.0; g.cells()];
+        let mut pc = vec![0.0; n];
         for k2 in 0..g.n[2] {
             for k1 in 0..g.n[1] {
                 for k0 in 0..g.n[0] {
@@ -625,12 +639,14 @@ impl Poisson<'_> {
                         if c[a] == 0 {
                             continue;
                         }
-                        let mut m = c;
-                        m[a] -= 1;
-                        let pm = pc[g.cell(m)];
-                        let am = self.off(a, m);
+                        let mi = ci - self.stride[a];
+                        let pm = pc[mi];
+                        let am = self.offs[a][mi];
                         e -= (am * pm).powi(2);
-                        let others: f64 = (0..3).filter(|&b| b != a).map(|b| self.off(b, m)).sum();
+                        let others: f64 = (0..3)
+                            .filter(|&b| b != a)
+                            .map(|b| self.offs[b][mi])
+                            .sum();
                         e -= tau * am * others * pm * pm;
                     }
                     if e < sigma * self.diag[ci] {
@@ -650,25 +666,24 @@ impl SpdOperator for Poisson<'_> {
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         let g = self.g;
+        let st = self.stride;
+        let mut ci = 0;
         for k2 in 0..g.n[2] {
             for k1 in 0..g.n[1] {
                 for k0 in 0..g.n[0] {
                     let c = [k0, k1, k2];
-                    let ci = g.cell(c);
                     let mut s = self.diag[ci] * x[ci];
                     for a in 0..3 {
-                        let w = g.area(a) / g.d[a];
                         if c[a] > 0 {
-                            let mut o = c;
-                            o[a] -= 1;
-                            s -= w * self.cf[a][g.face(a, c)] * x[g.cell(o)];
+                            let m = ci - st[a];
+                            s += self.offs[a][m] * x[m];
                         }
                         if c[a] + 1 < g.n[a] {
-                            let o = add(c, E[a]);
-                            s -= w * self.cf[a][g.face(a, o)] * x[g.cell(o)];
+                            s += self.offs[a][ci] * x[ci + st[a]];
                         }
                     }
                     y[ci] = s;
+                    ci += 1;
                 }
             }
         }
@@ -684,22 +699,22 @@ impl SpdOperator for Poisson<'_> {
             return;
         }
         let g = self.g;
-        // Forward: L q = r, L = (E - lower) with E = 1 / mic.
+        let st = self.stride;
+        // Forward: L q = r.
+        let mut ci = 0;
         for k2 in 0..g.n[2] {
             for k1 in 0..g.n[1] {
                 for k0 in 0..g.n[0] {
                     let c = [k0, k1, k2];
-                    let ci = g.cell(c);
                     let mut t = r[ci];
                     for a in 0..3 {
                         if c[a] > 0 {
-                            let mut m = c;
-                            m[a] -= 1;
-                            let mi = g.cell(m);
-                            t -= self.off(a, m) * self.mic[mi] * z[mi];
+                            let mi = ci - st[a];
+                            t -= self.offs[a][mi] * self.mic[mi] * z[mi];
                         }
                     }
                     z[ci] = t * self.mic[ci];
+                    ci += 1;
                 }
             }
         }
@@ -712,8 +727,7 @@ impl SpdOperator for Poisson<'_> {
                     let mut t = z[ci];
                     for a in 0..3 {
                         if c[a] + 1 < g.n[a] {
-                            let pi = g.cell(add(c, E[a]));
-                            t -= self.off(a, c) * self.mic[ci] * z[pi];
+                            t -= self.offs[a][ci] * self.mic[ci] * z[ci + st[a]];
                         }
                     }
                     z[ci] = t * self.mic[ci];
