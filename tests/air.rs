@@ -5,8 +5,7 @@ use grainsph::air::{AirConfig, AirCoupling, FaceBc, Faces, Gas};
 use grainsph::scene::units::{Pressure, Speed};
 use grainsph::sph::testing::StateEquationLaw;
 use grainsph::sph::{
-    Boundaries, Coupling, CouplingInput, Dim, DtMode, DtPolicy, Particles, Scheme, Settings,
-    Solver,
+    Boundaries, Coupling, CouplingInput, Dim, DtMode, DtPolicy, Particles, Scheme, Settings, Solver,
 };
 use nalgebra::Vector3;
 
@@ -103,7 +102,9 @@ fn projection_is_divergence_free_to_tolerance() {
     // Pseudo-random interior velocities and voidage (LCG: reproducible, no dependency).
     let mut s: u64 = 12345;
     let mut rnd = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
     let g = gas.grid.clone();
@@ -193,12 +194,15 @@ fn packed_bed_pressure_drop_and_fluidisation_onset() {
             pressure: Pressure::new(0.0),
         };
         let mut air =
-            AirCoupling::new(&cfg, [0.0; 3], [cell, cell, 0.5], Dim::Three, g, D_P, RHO_P)
-                .unwrap();
+            AirCoupling::new(&cfg, [0.0; 3], [cell, cell, 0.5], Dim::Three, g, D_P, RHO_P).unwrap();
         let mut p = Particles::new();
         let mut z = z0 + 0.5 * cell;
         while z < z1 {
-            p.push(Vector3::new(0.5 * cell, 0.5 * cell, z), Vector3::zeros(), 1500.0);
+            p.push(
+                Vector3::new(0.5 * cell, 0.5 * cell, z),
+                Vector3::zeros(),
+                1500.0,
+            );
             z += cell;
         }
         let b = Boundaries::none();
@@ -283,7 +287,10 @@ fn momentum_exchange_balances_to_round_off() {
         .unwrap();
         let m0 = 1e-7;
         let mut p = Particles::new();
-        for (k, x) in [[4.0, 4.0, 8.0], [2.5, 5.0, 6.0], [5.5, 2.5, 9.0]].iter().enumerate() {
+        for (k, x) in [[4.0, 4.0, 8.0], [2.5, 5.0, 6.0], [5.5, 2.5, 9.0]]
+            .iter()
+            .enumerate()
+        {
             p.push(
                 Vector3::new(x[0], x[1], x[2]) * cell,
                 Vector3::new(0.3 - 0.2 * k as f64, 0.1 * k as f64, -0.5),
@@ -292,8 +299,13 @@ fn momentum_exchange_balances_to_round_off() {
         }
         let mom0 = p.momentum(m0);
         let settings = isolated_settings(m0, 1e-4, scheme, g);
-        let mut s = Solver::new(p, StateEquationLaw::glass_beads(), Boundaries::none(), settings)
-            .unwrap();
+        let mut s = Solver::new(
+            p,
+            StateEquationLaw::glass_beads(),
+            Boundaries::none(),
+            settings,
+        )
+        .unwrap();
         s.set_coupling(Box::new(air));
         let mut t_total = 0.0;
         for _ in 0..60 {
@@ -376,13 +388,14 @@ fn voidage_transfer_conserves_solid_volume() {
     air.accelerations(&inp, &mut acc).unwrap();
     let total: f64 = air.solid.iter().sum();
     let expect = p.len() as f64 * m0 / RHO_P;
-    assert!(
-        (total / expect - 1.0).abs() < 1e-12,
-        "{total} vs {expect}"
-    );
+    assert!((total / expect - 1.0).abs() < 1e-12, "{total} vs {expect}");
     // At packing 0.6 the interior voidage is about 0.4 (the lattice is not aligned with the
     // grid, so it fluctuates cell by cell; the kernel, two spacings wide, keeps it within 0.05).
     let grid = air.grid().clone();
     let c = grid.cell([40, 2, 12]);
-    assert!((air.gas.phi[c] - 0.4).abs() < 0.05, "phi = {}", air.gas.phi[c]);
+    assert!(
+        (air.gas.phi[c] - 0.4).abs() < 0.05,
+        "phi = {}",
+        air.gas.phi[c]
+    );
 }

@@ -263,7 +263,10 @@ impl AirConfig {
             if v > 0.0 && v.is_finite() {
                 Ok(())
             } else {
-                Err((format!("air.{k}"), format!("must be positive and finite, got {v}")))
+                Err((
+                    format!("air.{k}"),
+                    format!("must be positive and finite, got {v}"),
+                ))
             }
         };
         pos("cell", self.cell.si)?;
@@ -272,7 +275,10 @@ impl AirConfig {
         pos("dt_max", self.dt_max.si)?;
         pos("tolerance", self.tolerance)?;
         if !(self.pressure.si >= 0.0 && self.pressure.si.is_finite()) {
-            return bad("pressure", format!("must be >= 0, got {}", self.pressure.si));
+            return bad(
+                "pressure",
+                format!("must be >= 0, got {}", self.pressure.si),
+            );
         }
         if !(self.min_voidage > 0.0 && self.min_voidage < 1.0) {
             return bad(

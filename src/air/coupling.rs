@@ -22,6 +22,9 @@
 //! at least 1); when one SPH step is longer than the stable gas step the gas sub-cycles
 //! within it with the same frozen drag fields.
 
+// Grid code indexes several arrays by the same axis or cell index: range loops read best.
+#![allow(clippy::needless_range_loop)]
+
 use std::time::Instant;
 
 use nalgebra::Vector3;
@@ -236,7 +239,11 @@ impl AirCoupling {
             .filter(|&b| g.n[b] > 1)
             .map(|b| g.d[b])
             .fold(0.0, f64::max);
-        let e = if input.dim == Dim::Two { 0.5 } else { 1.0 / 3.0 };
+        let e = if input.dim == Dim::Two {
+            0.5
+        } else {
+            1.0 / 3.0
+        };
         self.support * cell.max((input.m0 / rho).powf(e))
     }
 
@@ -290,7 +297,10 @@ impl AirCoupling {
             let phi_i: f64 = st[i][0].iter().map(|&(c, w)| w * self.gas.phi[c]).sum();
             let mut ug = Vector3::zeros();
             for a in 0..3 {
-                ug[a] = st[i][a + 1].iter().map(|&(f, w)| w * self.gas.u[a][f]).sum();
+                ug[a] = st[i][a + 1]
+                    .iter()
+                    .map(|&(f, w)| w * self.gas.u[a][f])
+                    .sum();
             }
             let slip = (ug - p.v[i]).norm();
             coef[i] = self.drag.coefficient(vs, phi_i.max(self.min_voidage), slip);

@@ -20,6 +20,9 @@
 //! Viscous term: div(Phi tau) / Phi is approximated by mu lap u (the gradients of Phi in
 //! the viscous stress are dropped, as is usual in volume-averaged gas-solid models).
 
+// Grid code indexes several arrays by the same axis or cell index: range loops read best.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::Vector3;
 
 use super::config::{AirConfig, FaceBc, Faces};
@@ -456,8 +459,7 @@ impl Gas {
                             div += s * area * flux;
                             let boundary = f[a] == 0 || f[a] == g.n[a];
                             if boundary {
-                                if let FaceBc::Open { pressure } =
-                                    self.faces.get(a, f[a] == g.n[a])
+                                if let FaceBc::Open { pressure } = self.faces.get(a, f[a] == g.n[a])
                                 {
                                     let w = 2.0 * area * cf[a][fi] / g.d[a];
                                     diag[ci] += w;
@@ -643,10 +645,8 @@ impl Poisson<'_> {
                         let pm = pc[mi];
                         let am = self.offs[a][mi];
                         e -= (am * pm).powi(2);
-                        let others: f64 = (0..3)
-                            .filter(|&b| b != a)
-                            .map(|b| self.offs[b][mi])
-                            .sum();
+                        let others: f64 =
+                            (0..3).filter(|&b| b != a).map(|b| self.offs[b][mi]).sum();
                         e -= tau * am * others * pm * pm;
                     }
                     if e < sigma * self.diag[ci] {

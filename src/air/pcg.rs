@@ -2,6 +2,9 @@
 //! given matrix-free. The preconditioner is the operator's own (`SpdOperator::precondition`;
 //! default Jacobi; the gas pressure uses modified incomplete Cholesky, MIC(0)).
 
+// Grid code indexes several arrays by the same axis or cell index: range loops read best.
+#![allow(clippy::needless_range_loop)]
+
 /// A symmetric positive (semi-)definite linear operator.
 pub trait SpdOperator {
     /// Number of unknowns.
@@ -163,7 +166,12 @@ mod tests {
         assert!(rep.converged);
         let mut ax = vec![0.0; 200];
         a.apply(&x, &mut ax);
-        let res: f64 = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt();
+        let res: f64 = ax
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p - q).powi(2))
+            .sum::<f64>()
+            .sqrt();
         let bn: f64 = b.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!(res <= 1.0001e-10 * bn, "{res}");
         // Exact arithmetic would finish in n = 200 iterations.

@@ -87,7 +87,11 @@ mod tests {
         let mut v = vec![];
         for i in 0..n {
             for k in 0..5 {
-                x.push(Vector3::new(0.04 + (i as f64 + 0.5) * s, 0.0, 0.1 - k as f64 * s));
+                x.push(Vector3::new(
+                    0.04 + (i as f64 + 0.5) * s,
+                    0.0,
+                    0.1 - k as f64 * s,
+                ));
                 v.push(Vector3::new(0.0, 0.0, -1.0));
             }
         }

@@ -830,12 +830,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     };
 
     // Air (only when the scene asks): the gas starts at rest, also on a resumed run.
-    if let Some(c) = crate::air::AirCoupling::for_scene(&scene).map_err(|e| {
-        RunError::Unsupported {
+    if let Some(c) =
+        crate::air::AirCoupling::for_scene(&scene).map_err(|e| RunError::Unsupported {
             key: "air".into(),
             msg: e.to_string(),
-        }
-    })? {
+        })?
+    {
         solver.set_coupling(Box::new(c));
     }
     let base = if rs.segment == 0 {

@@ -27,8 +27,8 @@ pub mod solver;
 pub mod testing;
 pub mod watchdog;
 
-pub use coupling::{Coupling, CouplingInput};
 pub use boundary::{Boundaries, Outflow, OutflowRecord, Periodic, Wall, WallExtent};
+pub use coupling::{Coupling, CouplingInput};
 pub use equations::WallContact;
 pub use integrate::Scheme;
 pub use kernel::{CubicSpline, Dim};
