@@ -893,6 +893,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             .sqrt()
     };
 
+    // Stream widths at the frames after the gate opened (this segment of the run).
+    let mut stream_frames: Vec<Vec<measure::StreamSlice>> = vec![];
     'stages: while rs.stage < scene.stages.len() {
         let stg = scene.stages[rs.stage].clone();
         if !rs.stage_started {
@@ -929,6 +931,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             }
             if t >= rs.next_output - 1e-12 {
                 frame_fields(&solver, &scene.output.fields, m0).write(&mut series)?;
+                if let (Some(sl), Some(_)) = (&slit, rs.t_open) {
+                    let p = solver.particles();
+                    let half = 0.5 * (sl.3 - sl.2);
+                    stream_frames.push(measure::stream_width(
+                        &p.x,
+                        &p.v,
+                        sl.1,
+                        sl.4,
+                        half,
+                        2.0 * h0,
+                        0.05,
+                        3,
+                    ));
+                }
                 while rs.next_output <= t + 1e-12 {
                     rs.next_output += scene.output.interval.si;
                 }
@@ -1116,7 +1132,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         let p = solver.particles();
         let half = 0.5 * (x_max - x_min);
         summary["stream"] = json!({"time_s": t_end, "band_m": 2.0 * h0, "slices":
-            measure::stream_width(&p.x, &p.v, *zf, *xc, half, 2.0 * h0, 0.05, 3, h0)});
+            measure::stream_width(&p.x, &p.v, *zf, *xc, half, 2.0 * h0, 0.05, 3),
+            "frames": stream_frames.len(), "mean_over_frames": measure::mean_stream(&stream_frames)});
         let csv_path = out.join("discharge.csv");
         let mut csv = String::from("time_s,discharged_kg\n");
         for (t, m) in &rs.discharge {
