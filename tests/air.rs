@@ -399,3 +399,54 @@ fn voidage_transfer_conserves_solid_volume() {
         air.gas.phi[c]
     );
 }
+
+/// Both shipped air scenes run through `grainsph run` for a few steps: the coupling is
+/// built (grid of the documented size), the exchange balances to round-off, every pressure
+/// solve converged to the scene's tolerance, and mass is conserved exactly. The same scene
+/// without air carries no air report (nothing of the gas phase ran).
+#[test]
+fn shipped_air_scenes_run() {
+    use grainsph::scene::run::{run, RunOptions};
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    for (scene, cells, air) in [
+        ("hopper-air-preview.toml", [40, 2, 100], true),
+        ("hopper-air.toml", [80, 4, 200], true),
+        ("hopper-preview.toml", [0, 0, 0], false),
+    ] {
+        let out = std::env::temp_dir().join(format!("grainsph-air-{}-{scene}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let opts = RunOptions {
+            scene: Some(root.join("examples").join(scene)),
+            law: Some(root.join("calibration/handwritten-glass.json")),
+            out: out.clone(),
+            overrides: vec![
+                "stages.settle.duration=\"20 us\"".into(),
+                "stages.discharge.duration=\"20 us\"".into(),
+            ],
+            quiet: true,
+            no_figures: true,
+            ..Default::default()
+        };
+        let s = run(&opts).unwrap();
+        assert_eq!(s["mass_kg"]["balance_error"].as_f64(), Some(0.0), "{scene}");
+        if !air {
+            assert!(s.get("air").is_none(), "{scene} has no gas phase");
+            continue;
+        }
+        let a = &s["air"];
+        let n: Vec<u64> = a["grid"]["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        assert_eq!(n, cells.to_vec(), "{scene}");
+        assert!(a["stats"]["gas_steps"].as_u64().unwrap() >= 1);
+        assert!(
+            a["exchange_balance_rel_error"].as_f64().unwrap() < 1e-12,
+            "{a}"
+        );
+        assert!(a["stats"]["max_residual"].as_f64().unwrap() <= 1e-8, "{a}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
