@@ -25,6 +25,7 @@ pub struct StreamSlice {
 /// IPs that fall (v_z < -`v_min`) within `half_width` of the slit centre `x_center`
 /// horizontally (so that heaps and wall flows are left out); bands with fewer than
 /// `min_count` such IPs are skipped.
+#[allow(clippy::too_many_arguments)] // the geometry of the slit and the filter, all plain numbers
 pub fn stream_width(
     x: &[Vector3<f64>],
     v: &[Vector3<f64>],
