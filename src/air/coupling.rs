@@ -28,6 +28,7 @@
 use std::time::Instant;
 
 use nalgebra::Vector3;
+use rayon::prelude::*;
 
 use super::config::AirConfig;
 use super::drag::DragLaw;
@@ -261,17 +262,18 @@ impl AirCoupling {
         let g = self.gas.grid.clone();
         let vcell = g.cell_volume();
         // Stencils of every particle: cells and three face sets.
-        let mut st: Vec<[Stencil; 4]> = Vec::with_capacity(n);
-        let mut tmp = Stencil::new();
-        for i in 0..n {
-            let r = self.radius(input, p.rho[i].max(1e-300));
-            let mut s: [Stencil; 4] = Default::default();
-            for (k, set) in [None, Some(0), Some(1), Some(2)].into_iter().enumerate() {
-                self.stencil(set, &p.x[i], r, &mut tmp);
-                s[k].clone_from(&tmp);
-            }
-            st.push(s);
-        }
+        // (Pure per particle: computed in parallel, same result for any thread count.)
+        let st: Vec<[Stencil; 4]> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let r = self.radius(input, p.rho[i].max(1e-300));
+                let mut s: [Stencil; 4] = Default::default();
+                for (k, set) in [None, Some(0), Some(1), Some(2)].into_iter().enumerate() {
+                    self.stencil(set, &p.x[i], r, &mut s[k]);
+                }
+                s
+            })
+            .collect();
         // Voidage.
         self.solid.iter_mut().for_each(|v| *v = 0.0);
         for s in &st {
@@ -335,18 +337,22 @@ impl AirCoupling {
             self.stats.gas_steps += 1;
             self.stats.cg_iterations += rep.iterations as u64;
             self.stats.max_residual = self.stats.max_residual.max(rep.relative_residual);
-            for i in 0..n {
-                for a in 0..3 {
-                    let mut fsum = 0.0;
-                    let mut psum = 0.0;
-                    for &(f, w) in &st[i][a + 1] {
-                        fsum += w * coef[i] * (self.gas.u[a][f] - p.v[i][a]);
-                        psum += w * self.gas_grad(a, f);
+            let this = &*self;
+            fd.par_iter_mut()
+                .zip(fp.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (fdi, fpi))| {
+                    for a in 0..3 {
+                        let mut fsum = 0.0;
+                        let mut psum = 0.0;
+                        for &(f, w) in &st[i][a + 1] {
+                            fsum += w * coef[i] * (this.gas.u[a][f] - p.v[i][a]);
+                            psum += w * this.gas_grad(a, f);
+                        }
+                        fdi[a] += fsum / subs as f64;
+                        fpi[a] += -vs * psum / subs as f64;
                     }
-                    fd[i][a] += fsum / subs as f64;
-                    fp[i][a] += -vs * psum / subs as f64;
-                }
-            }
+                });
             // What the gas felt, summed over its faces (a separate path from the particles).
             for a in 0..3 {
                 let mut s = 0.0;

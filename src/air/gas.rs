@@ -665,10 +665,13 @@ impl SpdOperator for Poisson<'_> {
         self.g.cells()
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
+        use rayon::prelude::*;
         let g = self.g;
         let st = self.stride;
-        let mut ci = 0;
-        for k2 in 0..g.n[2] {
+        let plane = st[2];
+        // One z-plane per task (each output cell written once: same result on any thread count).
+        y.par_chunks_mut(plane).enumerate().for_each(|(k2, yp)| {
+            let mut ci = k2 * plane;
             for k1 in 0..g.n[1] {
                 for k0 in 0..g.n[0] {
                     let c = [k0, k1, k2];
@@ -682,11 +685,11 @@ impl SpdOperator for Poisson<'_> {
                             s += self.offs[a][ci] * x[ci + st[a]];
                         }
                     }
-                    y[ci] = s;
+                    yp[ci - k2 * plane] = s;
                     ci += 1;
                 }
             }
-        }
+        });
     }
     fn diagonal(&self, d: &mut [f64]) {
         d.copy_from_slice(self.diag);
