@@ -138,12 +138,6 @@ fn build_law(l: &LoadedScene) -> Result<YuuUmekage, RunError> {
 /// Build particles, boundaries and settings for a loaded scene.
 pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     let s = &loaded.scene;
-    if s.physics.air {
-        return Err(RunError::Unsupported {
-            key: "physics.air".into(),
-            msg: "air coupling is not implemented yet; run with physics.air = false".into(),
-        });
-    }
     let law = build_law(&loaded)?;
     let two_d = s.domain.dimension == Dimensionality::TwoD;
     let dim = if two_d { Dim::Two } else { Dim::Three };
@@ -883,6 +877,15 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
     };
 
+    // Air (only when the scene asks): the gas starts at rest, also on a resumed run.
+    if let Some(c) =
+        crate::air::AirCoupling::for_scene(&scene).map_err(|e| RunError::Unsupported {
+            key: "air".into(),
+            msg: e.to_string(),
+        })?
+    {
+        solver.set_coupling(Box::new(c));
+    }
     let base = if rs.segment == 0 {
         out.join(&scene.name)
     } else {
@@ -943,6 +946,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         .iter()
         .find_map(|(n, p)| matches!(p, Part::Plate { .. }).then_some(n))
         .and_then(|n| solver.boundaries().wall_index(n));
+    // Stream widths at the frames after the gate opened (this segment of the run).
+    let mut stream_frames: Vec<Vec<measure::StreamSlice>> = vec![];
     'stages: while rs.stage < scene.stages.len() {
         let stg = scene.stages[rs.stage].clone();
         // Set on every entry (also on resume): the solver's settings come from the scene.
@@ -984,6 +989,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             }
             if t >= rs.next_output - 1e-12 {
                 frame_fields(&solver, &scene.output.fields, m0).write(&mut series)?;
+                if let (Some(sl), Some(_)) = (&slit, rs.t_open) {
+                    let p = solver.particles();
+                    let half = 0.5 * (sl.3 - sl.2);
+                    stream_frames.push(measure::stream_width(
+                        &p.x,
+                        &p.v,
+                        sl.1,
+                        sl.4,
+                        half,
+                        2.0 * h0,
+                        0.05,
+                        3,
+                    ));
+                }
                 while rs.next_output <= t + 1e-12 {
                     rs.next_output += scene.output.interval.si;
                 }
@@ -1080,9 +1099,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 c.rates = None;
                 c.build = None;
                 c.d_prev.resize(n, Matrix3::zeros());
-                // Current settings and walls (damping of the stage, gates opened so far).
+                // Current settings and walls (damping of the stage, gates opened so far),
+                // and the air coupling carried across.
+                let air = solver.take_coupling();
                 let (settings, walls) = (solver.settings().clone(), solver.boundaries().clone());
                 solver = Solver::from_checkpoint(c, st.law, walls, settings)?;
+                if let Some(a) = air {
+                    solver.set_coupling(a);
+                }
             }
             if last_draw.elapsed().as_secs_f64() > 0.25 {
                 last_draw = std::time::Instant::now();
@@ -1179,8 +1203,17 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             "checkpoint": ck_path.display().to_string(),
         },
     });
+    if let Some(c) = solver.coupling() {
+        summary["air"] = c.report();
+    }
     // Discharge history (CSV) and hopper measurements.
     if let Some((_, zf, x_min, x_max, xc, w)) = &slit {
+        // Width of the falling stream against depth below the slit (final state).
+        let p = solver.particles();
+        let half = 0.5 * (x_max - x_min);
+        summary["stream"] = json!({"time_s": t_end, "band_m": 2.0 * h0, "slices":
+            measure::stream_width(&p.x, &p.v, *zf, *xc, half, 2.0 * h0, 0.05, 3),
+            "frames": stream_frames.len(), "mean_over_frames": measure::mean_stream(&stream_frames)});
         let csv_path = out.join("discharge.csv");
         let mut csv = String::from("time_s,discharged_kg\n");
         for (t, m) in &rs.discharge {
