@@ -30,22 +30,32 @@ bench: build
 	$(BIN) bench-ingest dem-data/runs/ps60_r200/atoms.dump.gz
 	$(BIN) bench-fit --sizes 10000,100000
 
-# The main job on the shipped defaults: DEM runs -> samples -> fitted law -> predictions.
+# The main job on the shipped defaults: DEM runs -> samples -> fitted law -> predictions ->
+# hopper (with and without air) and pile previews with that law -> figures and summaries.
 DEMO := $(OUT)/demo
+LAW := $(DEMO)/glass-200um.json
 demo: build
 	@mkdir -p $(DEMO)
 	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.csv | head -1
 	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.h5 --quiet
 	cp calibration/glass-200um.toml $(DEMO)/glass-200um.toml
 	sed -i 's#"../dem-data/samples.csv"#"samples.csv"#' $(DEMO)/glass-200um.toml
-	$(BIN) fit $(DEMO)/glass-200um.toml -o $(DEMO)/glass-200um.json
-	$(BIN) predict --law $(DEMO)/glass-200um.json $(DEMO)/samples.csv -o $(DEMO)/predicted.csv
+	$(BIN) fit $(DEMO)/glass-200um.toml -o $(LAW)
+	$(BIN) predict --law $(LAW) $(DEMO)/samples.csv -o $(DEMO)/predicted.csv
+	$(BIN) run examples/hopper-preview.toml --law $(LAW) -o $(DEMO)/hopper-preview
+	$(BIN) run examples/hopper-air-preview.toml --law $(LAW) -o $(DEMO)/hopper-air-preview
+	$(BIN) run examples/pile-preview.toml --law $(LAW) -o $(DEMO)/pile-preview
+	$(BIN) compare $(DEMO)/hopper-preview $(DEMO)/hopper-air-preview -o $(DEMO)/hopper-air-vs-no-air.png \
+	  --title "hopper preview: no air (top), air at 1 atm (bottom)"
 	@echo
 	@echo "demo outputs in $(DEMO)/:"
 	@echo "  samples.csv, samples.h5     calibration samples from dem-data/runs"
 	@echo "  glass-200um.json            fitted law (compare calibration/glass-200um.json)"
 	@echo "  glass-200um.report.json     fit statistics; plots in glass-200um-plots/"
 	@echo "  predicted.csv               DEM stress next to the law's prediction"
+	@for r in hopper-preview hopper-air-preview pile-preview; do \
+	  echo "  $$r/summary.json"; ls $(DEMO)/$$r/*.png | sed 's#^#    #'; done
+	@echo "  hopper-air-vs-no-air.png    Fig. 4 style, side by side"
 
 # Regenerate the DEM calibration set (LIGGGHTS + LAMMPS, serial, ~25 min CPU); see dem-data/README.md.
 dem-data: deps

@@ -124,6 +124,18 @@ enum Cmd {
         #[arg(long)]
         no_figures: bool,
     },
+    /// Lay the snapshots of run folders side by side (one row per run), Fig. 4 style.
+    Compare {
+        /// Run folders (each with the snapshot-*.json a run writes with its figures).
+        #[arg(required = true)]
+        runs: Vec<std::path::PathBuf>,
+        /// Output PNG.
+        #[arg(short, long, default_value = "out/compare.png")]
+        out: std::path::PathBuf,
+        /// Figure title.
+        #[arg(long, default_value = "")]
+        title: String,
+    },
     /// Benchmark the SPH core on a 3D granular block (10^4 and 10^5 particles by default).
     Bench {
         /// Print JSON instead of a table.
@@ -199,6 +211,9 @@ fn main() {
                 .map(|s| println!("{}", grainsph::scene::run::report(&s)))
                 .map_err(Into::into)
         }
+        Cmd::Compare { runs, out, title } => grainsph::scene::run::compare(&runs, &out, &title)
+            .map(|p| println!("figure {}", p.display()))
+            .map_err(Into::into),
         Cmd::Sweep {
             scene,
             vary,

@@ -136,10 +136,29 @@ pub fn line_plot(
 /// A wall segment ((x0, z0), (x1, z1)) in a snapshot, m.
 pub type Segment = ((f64, f64), (f64, f64));
 
+/// One snapshot panel: the IPs' x-z centres and smoothing lengths, the frame and the walls.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct SnapshotPanel {
+    /// Panel title.
+    pub title: String,
+    /// IP centres (x, z), m.
+    pub xz: Vec<(f64, f64)>,
+    /// Smoothing lengths h_i, m.
+    pub h: Vec<f64>,
+    /// Horizontal frame, m.
+    pub x_range: (f64, f64),
+    /// Vertical frame, m.
+    pub z_range: (f64, f64),
+    /// Wall segments ((x0, z0), (x1, z1)), m.
+    pub walls: Vec<Segment>,
+    /// Seed of the point scatter (same panel, same picture).
+    pub seed: u64,
+}
+
 /// Draw a snapshot in the style of the paper's Fig. 4: each IP is drawn as `points_per_ip`
 /// points scattered normally about its centre with variance (2/3) h_i (per axis, truncated to
 /// its 2 h_i support), so dense regions look solid and gaps show low concentration. The view
-/// is the x-z plane; `walls` are line segments ((x0, z0), (x1, z1)) drawn in black.
+/// is the x-z plane; `walls` are line segments ((x0, z0), (x1, z1)) drawn in red.
 #[allow(clippy::too_many_arguments)]
 pub fn snapshot_cloud(
     path: &std::path::Path,
@@ -152,30 +171,80 @@ pub fn snapshot_cloud(
     points_per_ip: usize,
     seed: u64,
 ) -> Result<(), PlotError> {
+    let panel = SnapshotPanel {
+        title: title.to_string(),
+        xz: xz.to_vec(),
+        h: h.to_vec(),
+        x_range,
+        z_range,
+        walls: walls.to_vec(),
+        seed,
+    };
+    snapshot_grid(path, "", &[vec![panel]], points_per_ip)
+}
+
+/// Snapshots side by side, Fig. 4 style: `rows` of panels (e.g. one row per run, one column
+/// per time), all panels of one size, with an optional overall `title`.
+pub fn snapshot_grid(
+    path: &std::path::Path,
+    title: &str,
+    rows: &[Vec<SnapshotPanel>],
+    points_per_ip: usize,
+) -> Result<(), PlotError> {
     use plotters::prelude::*;
-    use rand::Rng;
-    use rand::SeedableRng;
-    use rand_distr::StandardNormal;
     ensure_font();
     let err = |e: &dyn std::fmt::Display| PlotError::Draw {
         path: path.display().to_string(),
         msg: e.to_string(),
     };
-    let aspect = (z_range.1 - z_range.0) / (x_range.1 - x_range.0);
+    let nr = rows.len().max(1);
+    let nc = rows.iter().map(|r| r.len()).max().unwrap_or(1).max(1);
+    let first = rows.iter().flatten().next();
+    let aspect = first.map_or(1.0, |p| {
+        (p.z_range.1 - p.z_range.0) / (p.x_range.1 - p.x_range.0)
+    });
     let w = 600u32;
     let hpx = ((w as f64 - 90.0) * aspect + 110.0).clamp(300.0, 2400.0) as u32;
-    let root = BitMapBackend::new(path, (w, hpx)).into_drawing_area();
+    let top = if title.is_empty() { 0 } else { 40 };
+    let root = BitMapBackend::new(path, (w * nc as u32, hpx * nr as u32 + top)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
+    let body = if title.is_empty() {
+        root.clone()
+    } else {
+        let (t, b) = root.split_vertically(top);
+        t.titled(title, ("sans-serif", 24)).map_err(|e| err(&e))?;
+        b
+    };
+    let cells = body.split_evenly((nr, nc));
+    for (r, row) in rows.iter().enumerate() {
+        for (c, p) in row.iter().enumerate() {
+            draw_panel(&cells[r * nc + c], p, points_per_ip).map_err(|e| err(&e))?;
+        }
+    }
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+fn draw_panel<DB: plotters::prelude::DrawingBackend>(
+    area: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    p: &SnapshotPanel,
+    points_per_ip: usize,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    use rand::Rng;
+    use rand::SeedableRng;
+    use rand_distr::StandardNormal;
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, ("sans-serif", 20))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(50)
         .build_cartesian_2d(
-            x_range.0 * 1e3..x_range.1 * 1e3,
-            z_range.0 * 1e3..z_range.1 * 1e3,
+            p.x_range.0 * 1e3..p.x_range.1 * 1e3,
+            p.z_range.0 * 1e3..p.z_range.1 * 1e3,
         )
-        .map_err(|e| err(&e))?;
+        .map_err(|x| e(&x))?;
     chart
         .configure_mesh()
         .disable_mesh()
@@ -183,10 +252,10 @@ pub fn snapshot_cloud(
         .y_desc("z [mm]")
         .label_style(("sans-serif", 14))
         .draw()
-        .map_err(|e| err(&e))?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut pts = Vec::with_capacity(xz.len() * points_per_ip);
-    for (&(x, z), &hi) in xz.iter().zip(h) {
+        .map_err(|x| e(&x))?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(p.seed);
+    let mut pts = Vec::with_capacity(p.xz.len() * points_per_ip);
+    for (&(x, z), &hi) in p.xz.iter().zip(&p.h) {
         // "Variance (2/3) h_i" read as (2/3) h_i^2 per axis, the dimensionally consistent one.
         let sd = (2.0f64 / 3.0).sqrt() * hi;
         let mut k = 0;
@@ -200,17 +269,16 @@ pub fn snapshot_cloud(
         }
     }
     chart
-        .draw_series(pts.iter().map(|&p| Pixel::new(p, BLACK)))
-        .map_err(|e| err(&e))?;
-    for &((x0, z0), (x1, z1)) in walls {
+        .draw_series(pts.iter().map(|&q| Pixel::new(q, BLACK)))
+        .map_err(|x| e(&x))?;
+    for &((x0, z0), (x1, z1)) in &p.walls {
         chart
             .draw_series(LineSeries::new(
                 [(x0 * 1e3, z0 * 1e3), (x1 * 1e3, z1 * 1e3)],
                 RGBColor(180, 30, 30).stroke_width(3),
             ))
-            .map_err(|e| err(&e))?;
+            .map_err(|x| e(&x))?;
     }
-    root.present().map_err(|e| err(&e))?;
     Ok(())
 }
 

@@ -425,15 +425,15 @@ impl YuuUmekage {
     }
 
     /// Tangent wave speed at strain `e` and density `rho_b`, m/s (see
-    /// `ConstitutiveLaw::wave_speed`). With x = |E| and g_k = |A_k(x)| + x |A_k'(x)|:
-    /// longitudinal modulus M = |f alpha| (|A1| + 2 |A2| + 2 |A3| + x (|A1'| + 2 |A2'| + 2 |A3'|))
-    /// + rho s^2 b (a row sum of the normal rows' strain stiffness, which bounds both a plane
-    /// wave along a principal direction (A1) and the volumetric mode (A1 + 2 A2), plus the state
-    /// equation's stiffness times the bracket b = max_i |n_i| / (f alpha));
-    /// shear modulus G = |f| (tau (g4 + g5 + g6) + |d tau / d E| (|A4| + |A5| + |A6|) x).
-    /// The speed is sqrt(max(M, G) / rho), and never below the state equation's sound speed.
-    /// With the pole family a/(x + e0) the small-strain modulus is P a / e0: for the shipped
-    /// law about 3x the state equation's wave speed, which is why this bound exists.
+    /// `ConstitutiveLaw::wave_speed`). With x = |E| and g_k = |A_k(x)| + x |A_k'(x)|, the
+    /// longitudinal modulus is M = |f alpha| (|A1| + 2 |A2| + 2 |A3| + x (|A1'| + 2 |A2'| +
+    /// 2 |A3'|)) plus rho s^2 b: a row sum of the normal rows' strain stiffness, which bounds
+    /// both a plane wave along a principal direction (A1) and the volumetric mode (A1 + 2 A2),
+    /// plus the state equation's stiffness times the bracket b = max_i |n_i| / (f alpha). The
+    /// shear modulus is G = |f_s| (tau (g4 + g5 + g6) + |d tau / d E| (|A4| + |A5| + |A6|) x),
+    /// f_s the shear rows' factor. The speed is sqrt(max(M, G) / rho), never below the state
+    /// equation's sound speed. With the pole family a/(x + e0) the small-strain modulus is
+    /// P a / e0: for the shipped law 3-4x the state equation's wave speed, hence this bound.
     pub fn tangent_wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         let v = &self.validity;
         let cap = v.rho_b[1].min(self.state.rho_cap());

@@ -1521,18 +1521,60 @@ fn draw_snapshot(
     } else {
         format!("{}: t = {:.2} s", scene.name, t_rel)
     };
-    plot::snapshot_cloud(
-        path,
-        &title,
-        &xz,
-        &hh,
-        (scene.domain.min[0].si, scene.domain.max[0].si),
-        (scene.domain.min[2].si, scene.domain.max[2].si),
-        &wall_segments(s.boundaries()),
-        50,
-        scene.seed,
-    )?;
+    let panel = plot::SnapshotPanel {
+        title,
+        xz,
+        h: hh,
+        x_range: (scene.domain.min[0].si, scene.domain.max[0].si),
+        z_range: (scene.domain.min[2].si, scene.domain.max[2].si),
+        walls: wall_segments(s.boundaries()),
+        seed: scene.seed,
+    };
+    // The panel's data next to its picture: `grainsph compare` lays runs side by side.
+    write_json(&path.with_extension("json"), &panel)?;
+    plot::snapshot_grid(path, "", &[vec![panel]], 50)?;
     Ok(())
+}
+
+/// Lay the snapshots of several run folders side by side (one row per run, one column per
+/// snapshot time, Fig. 4 style) from their `snapshot-*.json` panels; returns the figure path.
+pub fn compare(dirs: &[PathBuf], out: &Path, title: &str) -> Result<PathBuf, RunError> {
+    let mut rows = vec![];
+    for d in dirs {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(d)
+            .map_err(io(d))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.extension().is_some_and(|x| x == "json")
+                    && p.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("snapshot-"))
+            })
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(RunError::Unsupported {
+                key: d.display().to_string(),
+                msg: "no snapshot-*.json in this folder (run the scene with figures on)".into(),
+            });
+        }
+        let mut row = vec![];
+        for f in files {
+            let text = std::fs::read_to_string(&f).map_err(io(&f))?;
+            let p: plot::SnapshotPanel =
+                serde_json::from_str(&text).map_err(|e| RunError::Unsupported {
+                    key: f.display().to_string(),
+                    msg: format!("not a snapshot panel: {e}"),
+                })?;
+            row.push(p);
+        }
+        rows.push(row);
+    }
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+    }
+    plot::snapshot_grid(out, title, &rows, 50)?;
+    Ok(out.to_path_buf())
 }
 
 /// A short human report of a summary (what `grainsph run` prints).
