@@ -209,8 +209,8 @@ fn presets_apply_below_the_explicit_keys() {
     let t = hopper_with("preset = \"publication\"\n", "");
     let l = load(&t, &[]).unwrap();
     assert!((l.scene.resolution.h0.unwrap().si - 1.67e-3).abs() < 1e-12);
-    assert_eq!(l.scene.solver.courant, 0.1);
-    assert_eq!(l.scene.solver.integrator, scene::Integrator::Rk4);
+    assert_eq!(l.scene.solver.courant, 0.2);
+    assert_eq!(l.scene.solver.integrator, scene::Integrator::Leapfrog);
     // The file's courant wins over the preset, --set over both.
     let t = hopper_with("preset = \"publication\"\ncourant = 0.15\n", "");
     assert_eq!(load(&t, &[]).unwrap().scene.solver.courant, 0.15);

@@ -47,28 +47,32 @@ pub fn kind_of(table: &toml::Table) -> Option<SceneKind> {
 
 /// The keys of a preset as (dotted key, TOML value text), or None for an unknown name.
 ///
-/// Measured (docs/sweep.md, hopper preview scene with a 25 mm slit, fitted glass law):
-/// - hopper "preview": h0 = 4 mm with RK4 at k = 0.3 (6.2e6 particle force evaluations for
-///   0.35 s; its discharged mass is within 10 % of RK4 at k = 0.1 at the same h0, where
-///   leapfrog at k = 0.3 is a factor 1.7 off). At h0 = 5 mm the slit is 5 IPs wide and the
-///   time-step-converged bed does not flow at all.
-/// - hopper "publication": the paper's Table 1 resolution h0 = 1.67 mm with RK4 at k = 0.1
-///   (in the sweep RK4 reached the dt-converged discharge at k <= 0.2 where leapfrog needed
-///   k <= 0.05 for the same cost; k = 0.2 and 0.1 still differed by 10 % at 4 mm).
-/// - pile "preview": h0 = 4 mm, leapfrog, k = 0.3 (5e4 evaluations, under a second).
-/// - pile "publication": h0 = 3 mm, leapfrog, k = 0.05, the finest pile that completes: at
-///   2.5 and 2 mm the pour onto the plate stops at the watchdog (|E| > 10 at the plate).
+/// Measured (docs/sweep.md, session 2 sweep of the hopper preview scene, 25 mm slit, 0.15 s of
+/// discharge, shipped law; reference = h0 3.3 mm, RK4, k = 0.15; cost in particle force
+/// evaluations):
+/// - hopper "preview": h0 = 4 mm, leapfrog, k = 0.3: 2.7e6 evaluations (7.5 s here), discharge
+///   rate +14 % against the reference (5 mm: +21 %; 4 mm RK4 k = 0.3: +6 % at 4x the cost).
+/// - hopper "publication": the paper's Table 1 resolution h0 = 1.67 mm, leapfrog, k = 0.2: at
+///   3.3 mm leapfrog k = 0.2 is within 1.1 % of the reference rate (k = 0.3: +13 %, the
+///   time-step error leapfrog keeps at k = 0.3; RK4 is within 0.5 % at k = 0.3 but costs 2.7x
+///   leapfrog at k = 0.2). The rate still moves with h0 at 3.3 mm (observed order ~2.7-2.9),
+///   hence the paper's resolution rather than the sweep's finest.
+/// - pile "preview": h0 = 4 mm, leapfrog, k = 0.3: 3.5e5 evaluations (0.9 s), pile height
+///   H -20 % against the sweep's finest (2.5 mm, k = 0.2); the pile does not build a cone with
+///   the shipped law (it spreads over the plate), so the errors rank runs, not accuracy.
+/// - pile "publication": the paper's h0 = 1.67 mm, leapfrog, k = 0.2 (as for the hopper; at
+///   2.5 mm k = 0.3 against 0.2 changes H by 7 %).
 pub fn preset(kind: SceneKind, name: &str) -> Option<Vec<(&'static str, &'static str)>> {
     let v = match (kind, name) {
         (SceneKind::Hopper, "preview") => vec![
             ("resolution.h0", "\"4 mm\""),
             ("solver.courant", "0.3"),
-            ("solver.integrator", "\"rk4\""),
+            ("solver.integrator", "\"leapfrog\""),
         ],
         (SceneKind::Hopper, "publication") => vec![
             ("resolution.h0", "\"1.67 mm\""),
-            ("solver.courant", "0.1"),
-            ("solver.integrator", "\"rk4\""),
+            ("solver.courant", "0.2"),
+            ("solver.integrator", "\"leapfrog\""),
         ],
         (SceneKind::Pile, "preview") => vec![
             ("resolution.h0", "\"4 mm\""),
@@ -76,8 +80,8 @@ pub fn preset(kind: SceneKind, name: &str) -> Option<Vec<(&'static str, &'static
             ("solver.integrator", "\"leapfrog\""),
         ],
         (SceneKind::Pile, "publication") => vec![
-            ("resolution.h0", "\"3 mm\""),
-            ("solver.courant", "0.05"),
+            ("resolution.h0", "\"1.67 mm\""),
+            ("solver.courant", "0.2"),
             ("solver.integrator", "\"leapfrog\""),
         ],
         _ => return None,
