@@ -242,3 +242,30 @@ fn small_bed_settles_at_its_initial_packing() {
     assert!((packing / 0.60 - 1.0).abs() < 0.005, "packing {packing}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A run's snapshot panels round-trip: the JSON next to each snapshot PNG holds one centre and
+/// one h per IP of the run at that time, and `compare` lays two runs side by side as a PNG;
+/// a folder without panels is an error that names it.
+#[test]
+fn snapshots_round_trip_into_a_side_by_side_figure() {
+    let dir = tmp("compare");
+    let text = SLIT.replace("[output]\n", "[output]\nsnapshots = [\"1 ms\"]\n");
+    let sc = scene_file(&dir, &text);
+    let mut o = opts(&sc, &dir.join("a"), &["stages.discharge.duration=\"2 ms\""]);
+    o.no_figures = false;
+    let s = run(&o).unwrap();
+    let panel: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("a/snapshot-0.001s.json")).unwrap(),
+    )
+    .unwrap();
+    let n = s["particles"].as_u64().unwrap() as usize;
+    assert_eq!(panel["xz"].as_array().unwrap().len(), n);
+    assert_eq!(panel["h"].as_array().unwrap().len(), n);
+    let out = dir.join("cmp.png");
+    grainsph::scene::run::compare(&[dir.join("a"), dir.join("a")], &out, "a twice").unwrap();
+    assert_eq!(&std::fs::read(&out).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    std::fs::create_dir_all(dir.join("empty")).unwrap();
+    let e = grainsph::scene::run::compare(&[dir.join("empty")], &out, "").unwrap_err();
+    assert!(e.to_string().contains("empty"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
