@@ -254,10 +254,9 @@ fn snapshots_round_trip_into_a_side_by_side_figure() {
     let mut o = opts(&sc, &dir.join("a"), &["stages.discharge.duration=\"2 ms\""]);
     o.no_figures = false;
     let s = run(&o).unwrap();
-    let panel: Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join("a/snapshot-0.001s.json")).unwrap(),
-    )
-    .unwrap();
+    let panel: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("a/snapshot-0.001s.json")).unwrap())
+            .unwrap();
     let n = s["particles"].as_u64().unwrap() as usize;
     assert_eq!(panel["xz"].as_array().unwrap().len(), n);
     assert_eq!(panel["h"].as_array().unwrap().len(), n);
