@@ -268,3 +268,57 @@ fn snapshots_round_trip_into_a_side_by_side_figure() {
     assert!(e.to_string().contains("empty"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A small 2D pile poured onto a plate: averaged over the last 0.05 s (after a damped rest),
+/// the plate's load (ghost forces plus the impulse of the IPs it reflects) equals the weight
+/// of the material on the plate within 3 %. At rest this is exact; what is left is the pile's
+/// momentum change over the window (creep of ~1 cm/s: M dv / (T W) ~ 0.01 / (9.81 x 0.05),
+/// about 2 %).
+#[test]
+fn a_small_poured_pile_loads_the_plate_with_its_weight() {
+    let dir = tmp("pile");
+    let text = r#"
+name = "pile2d"
+seed = 3
+[grains]
+diameter = "200 um"
+density = "2500 kg/m3"
+law = "law.json"
+[resolution]
+h0 = "1.5 mm"
+[domain]
+dimension = "2d"
+min = ["-40 mm", 0.0, 0.0]
+max = ["40 mm", "1 mm", "60 mm"]
+[geometry.plate]
+kind = "plate"
+center = [0.0, "0.5 mm", "20 mm"]
+diameter = "40 mm"
+friction = 0.5
+[sources.exit]
+kind = "pour"
+center = [0.0, "0.5 mm", "35 mm"]
+diameter = "6 mm"
+speed = "0.4 m/s"
+mass_rate = "3.6 kg/s"
+packing = 0.6
+stop = "0.06 s"
+[[stages]]
+name = "pour"
+t_end = "0.12 s"
+[[stages]]
+name = "rest"
+damping_time = "5 ms"
+t_end = "0.2 s"
+[[stages]]
+name = "final"
+t_end = "0.25 s"
+"#;
+    let sc = scene_file(&dir, text);
+    let s = run(&opts(&sc, &dir.join("out"), &[])).unwrap();
+    let mb = &s["pile"]["mass_balance"];
+    assert!(f(&s["pile"]["particles_on_plate"]) > 30.0, "{}", s["pile"]);
+    assert!((f(&mb["mean_over_s"]) - 0.05).abs() < 1e-9, "{mb}");
+    assert!(f(&mb["rel_error_mean"]).abs() < 0.03, "{mb}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

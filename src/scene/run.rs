@@ -946,6 +946,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         .iter()
         .find_map(|(n, p)| matches!(p, Part::Plate { .. }).then_some(n))
         .and_then(|n| solver.boundaries().wall_index(n));
+    // Cumulative reflection impulse on the plate so far (restored with a checkpoint).
+    let mut pen_before = plate_wall
+        .and_then(|k| solver.diagnostics().penetration_impulse.get(k).copied())
+        .unwrap_or(0.0);
     // Stream widths at the frames after the gate opened (this segment of the run).
     let mut stream_frames: Vec<Vec<measure::StreamSlice>> = vec![];
     'stages: while rs.stage < scene.stages.len() {
@@ -1073,7 +1077,15 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     .filter(|wc| wc.wall as usize == k)
                     .map(|wc| wc.normal_force)
                     .sum();
-                rs.plate_impulse.0 += f * dt;
+                // Ghost forces over the step, plus the impulse of the IPs the plate reflected.
+                let pen = solver
+                    .diagnostics()
+                    .penetration_impulse
+                    .get(k)
+                    .copied()
+                    .unwrap_or(0.0);
+                rs.plate_impulse.0 += f * dt + (pen - pen_before);
+                pen_before = pen;
                 rs.plate_impulse.1 += dt;
             }
             let t = solver.time();

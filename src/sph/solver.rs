@@ -261,6 +261,10 @@ pub struct Diagnostics {
     pub strain_caps: u64,
     /// Wall crossings repaired by reflection.
     pub penetrations: u64,
+    /// Per wall (index as in `Boundaries::walls`), the normal impulse the reflections gave the
+    /// IPs, N s (cumulative): the part of the wall's load that the ghost forces do not carry.
+    #[serde(default)]
+    pub penetration_impulse: Vec<f64>,
     /// Steps whose fixed dt was reduced to the limit.
     pub dt_reductions: u64,
     /// Evaluation counters.
@@ -711,27 +715,39 @@ impl<L: ConstitutiveLaw> Solver<L> {
             return;
         }
         let y0 = self.stepper.start_state();
+        let m0 = self.sph.s.m0;
         // Per particle, walls in order (the same result as a loop over walls then
-        // particles: particles are independent), in parallel.
-        let count: u64 = (&mut self.state.x[..], &mut self.state.v[..])
+        // particles: particles are independent), in parallel. Each repair is (wall, normal
+        // impulse the wall gave, N s), collected in particle order so the sums below do not
+        // depend on the thread count.
+        let repairs: Vec<(u32, f64)> = (&mut self.state.x[..], &mut self.state.v[..])
             .into_par_iter()
             .enumerate()
-            .map(|(i, (x, v))| {
-                let mut c = 0;
-                for w in walls.iter().filter(|w| w.enabled) {
+            .flat_map_iter(|(i, (x, v))| {
+                let mut out: Vec<(u32, f64)> = vec![];
+                for (k, w) in walls.iter().enumerate().filter(|(_, w)| w.enabled) {
                     let d = w.distance(x);
                     if d < 0.0 && i < y0.len() && w.distance(&y0.x[i]) >= 0.0 && w.covers(x) {
                         *x -= w.normal * (2.0 * d);
                         let vn = v.dot(&w.normal);
+                        let mut j = 0.0;
                         if vn < 0.0 {
                             *v -= w.normal * (2.0 * vn);
+                            j = -2.0 * vn * m0;
                         }
-                        c += 1;
+                        out.push((k as u32, j));
                     }
                 }
-                c
+                out
             })
-            .sum();
+            .collect();
+        let count = repairs.len() as u64;
+        if self.diag.penetration_impulse.len() < walls.len() {
+            self.diag.penetration_impulse.resize(walls.len(), 0.0);
+        }
+        for (k, j) in repairs {
+            self.diag.penetration_impulse[k as usize] += j;
+        }
         if count > 0 {
             self.diag.penetrations += count;
             // The stored rates belong to the unrepaired state; for these few particles the
