@@ -227,6 +227,18 @@ fn coupling_bases(es: &Matrix3<f64>, c: ShearCoupling) -> ([f64; 3], [f64; 3], [
     }
 }
 
+/// The brackets of the normal rows (Eqs. 15-17) for coefficients `a`, strain E' `es` and A3
+/// bases `c3`: row i = A1 E'_ii + A2 (E'_jj + E'_kk) + A3 c3_i.
+#[inline]
+fn normal_brackets(a: &[f64; 6], es: &Matrix3<f64>, c3: &[f64; 3]) -> [f64; 3] {
+    let ee = |i: usize, j: usize| es[(i, j)];
+    [
+        a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * c3[0],
+        a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * c3[1],
+        a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * c3[2],
+    ]
+}
+
 impl YuuUmekage {
     /// The factor f(rho) of Eqs. 15-20 in the chosen units convention.
     #[inline]
@@ -235,6 +247,44 @@ impl YuuUmekage {
             Units::AlphaCarriesPa => self.state.shape_value(rho),
             Units::FCarriesPa => self.state.pressure(rho),
         }
+    }
+
+    /// The density, strain magnitude and sign-adjusted strain E' the law evaluates at: the
+    /// density clamped to the fitted range's top (or the cap below rho_max), counted, and only
+    /// counted below the range but above rho_0 (the state equation is anchored at rho_0, so
+    /// raising the density would invent stress in loose material); the strain scaled back onto
+    /// the fitted range above it (direction kept, stress bounded), the A's evaluated at the
+    /// range's lower end below it.
+    #[inline]
+    fn clamped_state(
+        &self,
+        e: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> (f64, f64, Matrix3<f64>) {
+        let v = &self.validity;
+        let cap = v.rho_b[1].min(self.state.rho_cap());
+        let mut rho = rho_b;
+        if rho > cap {
+            rho = cap;
+            clamps.density += 1;
+        } else if rho < v.rho_b[0] && rho > self.state.rho_0 {
+            clamps.density += 1;
+        }
+        let mut x = self.strain_norm(e);
+        let mut es = *e;
+        if x > v.strain[1] {
+            es *= v.strain[1] / x;
+            x = v.strain[1];
+            clamps.strain += 1;
+        } else if x < v.strain[0] {
+            x = v.strain[0];
+            clamps.strain += 1;
+        }
+        if let StrainSign::CompressionPositive = self.options.strain_sign {
+            es = -es;
+        }
+        (rho, x, es)
     }
 
     /// The factor of tau in the shear rows at density `rho` (f(rho), or 1: [`ShearRows`]).
@@ -267,41 +317,14 @@ impl YuuUmekage {
         clamps: &mut ClampCounts,
     ) -> StressParts {
         clamps.evaluations += 1;
+        let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
         let v = &self.validity;
-        // Density: above the fitted range (or the cap below rho_max) clamp down; below the
-        // range but above rho_0 only count (the state equation is anchored at rho_0, so raising
-        // the density would invent stress in loose material).
-        let cap = v.rho_b[1].min(self.state.rho_cap());
-        let mut rho = rho_b;
-        if rho > cap {
-            rho = cap;
-            clamps.density += 1;
-        } else if rho < v.rho_b[0] && rho > self.state.rho_0 {
-            clamps.density += 1;
-        }
-        // Strain: above the range scale E back onto it (keeps its direction, bounds the stress);
-        // below it evaluate the A's at the range's lower end.
-        let mut x = self.strain_norm(e);
-        let mut es = *e;
-        if x > v.strain[1] {
-            es *= v.strain[1] / x;
-            x = v.strain[1];
-            clamps.strain += 1;
-        } else if x < v.strain[0] {
-            x = v.strain[0];
-            clamps.strain += 1;
-        }
-        if let StrainSign::CompressionPositive = self.options.strain_sign {
-            es = -es;
-        }
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
         let f = self.f(rho);
         let fa = f * self.alpha;
         let ee = |i: usize, j: usize| es[(i, j)];
         let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
-        let sxx = fa * (a[0] * ee(0, 0) + a[1] * (ee(1, 1) + ee(2, 2)) + a[2] * c3[0]);
-        let syy = fa * (a[0] * ee(1, 1) + a[1] * (ee(2, 2) + ee(0, 0)) + a[2] * c3[1]);
-        let szz = fa * (a[0] * ee(2, 2) + a[1] * (ee(0, 0) + ee(1, 1)) + a[2] * c3[2]);
+        let [sxx, syy, szz] = normal_brackets(&a, &es, &c3).map(|n| fa * n);
         let tau = (sxx + syy + szz).abs() / 2.0;
         let ft = self.shear_factor(rho) * tau;
         let sxy = ft * (a[3] * ee(0, 1) + a[4] * c5[0] + a[5] * c6[0]);
@@ -435,30 +458,14 @@ impl YuuUmekage {
     /// equation's sound speed. With the pole family a/(x + e0) the small-strain modulus is
     /// P a / e0: for the shipped law 3-4x the state equation's wave speed, hence this bound.
     pub fn tangent_wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
-        let v = &self.validity;
-        let cap = v.rho_b[1].min(self.state.rho_cap());
-        let rho = rho_b.min(cap);
+        // Same clamps as the stress (not counted: this is not a stress evaluation).
+        let (rho, x, es) = self.clamped_state(e, rho_b, &mut ClampCounts::default());
         let cs = self.state.sound_speed(rho);
-        let mut x = self.strain_norm(e);
-        let mut es = *e;
-        if x > v.strain[1] {
-            es *= v.strain[1] / x;
-            x = v.strain[1];
-        } else if x < v.strain[0] {
-            x = v.strain[0];
-        }
-        if let StrainSign::CompressionPositive = self.options.strain_sign {
-            es = -es;
-        }
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
         let da: [f64; 6] = std::array::from_fn(|k| self.a[k].deriv(x).abs());
         let fa = (self.f(rho) * self.alpha).abs();
-        let ee = |i: usize, j: usize| es[(i, j)];
         let (c3, _, _) = coupling_bases(&es, self.options.shear_coupling);
-        let row = |i: usize, j: usize, k: usize| {
-            a[0] * ee(i, i) + a[1] * (ee(j, j) + ee(k, k)) + a[2] * c3[i]
-        };
-        let n = [row(0, 1, 2), row(1, 2, 0), row(2, 0, 1)];
+        let n = normal_brackets(&a, &es, &c3);
         let b = n.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let tau = fa * (n[0] + n[1] + n[2]).abs() / 2.0;
         let dn = x * (da[0] + 2.0 * da[1] + 2.0 * da[2]);

@@ -941,11 +941,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             .sqrt()
     };
 
-    let plate_wall = scene
-        .geometry
-        .iter()
-        .find_map(|(n, p)| matches!(p, Part::Plate { .. }).then_some(n))
-        .and_then(|n| solver.boundaries().wall_index(n));
+    let plate_wall = first_plate(&scene).and_then(|(n, _, _)| solver.boundaries().wall_index(&n));
     // Cumulative reflection impulse on the plate so far (restored with a checkpoint).
     let mut pen_before = plate_wall
         .and_then(|k| solver.diagnostics().penetration_impulse.get(k).copied())
@@ -1394,13 +1390,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
     }
     // Pile measurements on the first plate.
-    let plate = scene.geometry.iter().find_map(|(n, p)| match p {
-        Part::Plate {
-            center, diameter, ..
-        } => Some((n.clone(), si3(center), diameter.si / 2.0)),
-        _ => None,
-    });
-    if let Some((pname, c, rp)) = plate {
+    if let Some((pname, c, rp)) = first_plate(&scene) {
         let g = Vector3::from(scene.domain.gravity).norm();
         let p = solver.particles();
         let on: Vec<usize> = (0..p.len())
@@ -1502,6 +1492,16 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
 /// IPs slower than this factor times sqrt(g h0) count as at rest for the free surface of a
 /// heap (0.2: 0.044 m/s at h0 = 5 mm, 0.026 m/s at 1.67 mm).
 const REST_SPEED_FACTOR: f64 = 0.2;
+
+/// The scene's first plate (the pile measurements' plate): name, centre, radius.
+fn first_plate(scene: &Scene) -> Option<(String, Vector3<f64>, f64)> {
+    scene.geometry.iter().find_map(|(n, p)| match p {
+        Part::Plate {
+            center, diameter, ..
+        } => Some((n.clone(), si3(center), diameter.si / 2.0)),
+        _ => None,
+    })
+}
 
 fn rho_of_pour(scene: &Scene, name: &str) -> f64 {
     match scene.sources.get(name) {
