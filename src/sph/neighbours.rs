@@ -64,10 +64,30 @@ impl Grid {
     }
 }
 
-/// Permutation that orders particles by grid cell (stable within a cell).
+/// Spread the low 21 bits of `v` to every third bit (for a 3D Morton key).
+#[inline]
+fn spread3(v: u64) -> u64 {
+    let mut x = v & 0x1f_ffff;
+    x = (x | (x << 32)) & 0x1f00_0000_00ff_ff;
+    x = (x | (x << 16)) & 0x1f_0000_ff00_00ff;
+    x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
+    x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
+    x = (x | (x << 2)) & 0x1249_2492_4924_9249;
+    x
+}
+
+/// Permutation that orders particles by grid cell, cells along a Morton (Z-order) curve
+/// (stable within a cell). Z-order keeps the cells above and beside a cell close in memory
+/// too, not only the next one along x, so the neighbour loops hit cache more often.
 pub fn sort_permutation(x: &[Vector3<f64>], cell: f64) -> Vec<usize> {
     let grid = Grid::over(x, cell, 4 * x.len() + 64);
-    let keys: Vec<usize> = x.par_iter().map(|p| grid.index(grid.coords(p))).collect();
+    let keys: Vec<u64> = x
+        .par_iter()
+        .map(|p| {
+            let c = grid.coords(p);
+            spread3(c[0] as u64) | (spread3(c[1] as u64) << 1) | (spread3(c[2] as u64) << 2)
+        })
+        .collect();
     let mut perm: Vec<usize> = (0..x.len()).collect();
     perm.par_sort_by_key(|&i| keys[i]);
     perm
