@@ -847,9 +847,10 @@ fn phase1_impl<const D: u8>(
     // operations give the same numbers as the scalar code), scatter to the pair buffer.
     // A short last group repeats its last entry in the unused lanes, which are not stored.
     let mut k = 0;
+    // Every lane is written before it is read: zeroed once per particle, not per group.
+    let mut st = Lanes::default();
     while k < ko {
         let m = (ko - k).min(LANES);
-        let mut st = Lanes::default();
         for l in 0..LANES {
             let b = &ctx.nb[own[k + l.min(m - 1)][0] as usize];
             for c in 0..3 {
