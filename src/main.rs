@@ -150,8 +150,8 @@ enum Cmd {
         /// Threads (default: RAYON_NUM_THREADS or all cores).
         #[arg(long)]
         threads: Option<usize>,
-        /// Support factor h = f (m0/rho)^(1/3) (1.06 gives about 40 neighbours).
-        #[arg(long, default_value_t = 1.06)]
+        /// Support factor h = f (m0/rho)^(1/3) (1.1 gives about 40 neighbours).
+        #[arg(long, default_value_t = 1.1)]
         h_factor: f64,
         /// Integrator: euler, leapfrog or rk4.
         #[arg(long, default_value = "leapfrog")]

@@ -24,8 +24,8 @@ pub struct BenchConfig {
     pub steps: Option<usize>,
     /// Threads (None: rayon's default, i.e. RAYON_NUM_THREADS or the core count).
     pub threads: Option<usize>,
-    /// Support factor h = f (m0/rho)^(1/3); 1.06 gives about 40 neighbours in a random
-    /// packing.
+    /// Support factor h = f (m0/rho)^(1/3); 1.1 gives about 40 neighbours within 2h on the
+    /// benchmark's jittered lattice (1.06 gives 34).
     pub h_factor: f64,
     /// Integrator.
     pub scheme: super::Scheme,
@@ -37,7 +37,7 @@ impl Default for BenchConfig {
             particles: vec![10_000, 100_000],
             steps: None,
             threads: None,
-            h_factor: 1.06,
+            h_factor: 1.1,
             scheme: super::Scheme::Leapfrog,
         }
     }
