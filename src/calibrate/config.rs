@@ -298,6 +298,36 @@ impl Default for FitConfig {
     }
 }
 
+fn steady() -> f64 {
+    0.4
+}
+fn q99() -> f64 {
+    0.99
+}
+fn p_min() -> f64 {
+    1000.0
+}
+
+/// `[yield_cap]`: fit a Drucker-Prager cap q <= M p (q = sqrt(3/2 s:s)) from the DEM stress of
+/// steady shear (absent: no cap, the law as printed). M is the `quantile` of q/p over the last
+/// `steady_fraction` of the samples (by step) of every training run matching `runs`, samples
+/// with p below `min_pressure` left out. The law's coefficients are not affected.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct YieldCapConfig {
+    /// Run patterns (training runs only: held-out runs never enter the pool).
+    pub runs: Vec<String>,
+    /// Fraction of each run's samples, the last ones, taken as steady shear (default 0.4).
+    #[serde(default = "steady")]
+    pub steady_fraction: f64,
+    /// Samples with p below this are left out, Pa (default 1000).
+    #[serde(default = "p_min")]
+    pub min_pressure: f64,
+    /// Quantile of q/p taken as M, in (0, 1]; 1 = the maximum (default 0.99).
+    #[serde(default = "q99")]
+    pub quantile: f64,
+}
+
 /// The whole calibration config.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -322,6 +352,9 @@ pub struct Config {
     /// Solver and weights.
     #[serde(default)]
     pub fit: FitConfig,
+    /// Frictional yield cap fitted from the samples (absent: no cap).
+    #[serde(default)]
+    pub yield_cap: Option<YieldCapConfig>,
 }
 
 /// Config errors.
@@ -493,6 +526,29 @@ impl Config {
         }
         if f.multistart == 0 {
             return Err(bad("fit.multistart", "must be >= 1".into()));
+        }
+        if let Some(y) = &self.yield_cap {
+            if y.runs.is_empty() {
+                return Err(bad("yield_cap.runs", "no run patterns given".into()));
+            }
+            if !(y.steady_fraction > 0.0 && y.steady_fraction <= 1.0) {
+                return Err(bad(
+                    "yield_cap.steady_fraction",
+                    format!("{} must be in (0, 1]", y.steady_fraction),
+                ));
+            }
+            if !(y.quantile > 0.0 && y.quantile <= 1.0) {
+                return Err(bad(
+                    "yield_cap.quantile",
+                    format!("{} must be in (0, 1]", y.quantile),
+                ));
+            }
+            if !(y.min_pressure.is_finite() && y.min_pressure >= 0.0) {
+                return Err(bad(
+                    "yield_cap.min_pressure",
+                    format!("{} Pa must be finite and >= 0", y.min_pressure),
+                ));
+            }
         }
         Ok(())
     }

@@ -23,6 +23,7 @@ pub mod predict;
 pub mod report;
 pub mod reref;
 pub mod synth;
+pub mod yield_cap;
 
 use crate::law::{Coef, Family, StateEquation, Validity, YuuUmekage};
 use crate::samples::Sample;
@@ -169,6 +170,8 @@ pub struct FitOutcome {
     pub cov: DMatrix<f64>,
     /// Names of the parameters in `cov`.
     pub free_names: Vec<String>,
+    /// How the yield cap (`law.yield_cap`) was fitted; None without `[yield_cap]`.
+    pub yield_cap_fit: Option<crate::law::YieldCapFit>,
 }
 
 /// All parameter definitions of a config, in a fixed order.
@@ -246,6 +249,7 @@ pub fn initial_law(cfg: &Config, path: &std::path::Path) -> Result<YuuUmekage, C
         grain_diameter: cfg.data.grain_diameter,
         gravity: cfg.data.gravity,
         validity: Validity::UNBOUNDED,
+        yield_cap: None,
     })
 }
 
@@ -874,6 +878,15 @@ pub fn fit_samples(
     let mut law_out = law;
     v.rho_b[1] = v.rho_b[1].min(law.state.rho_cap());
     law_out.validity = v;
+    // The yield cap: from the same training samples, independent of the fitted coefficients.
+    let yield_cap_fit = match &cfg.yield_cap {
+        Some(yc) => {
+            let (cap, f) = yield_cap::fit(yc, samples, &held_out)?;
+            law_out.yield_cap = Some(cap);
+            Some(f)
+        }
+        None => None,
+    };
     let mut warnings = Vec::new();
     if singular.0 < 1e-6 {
         warnings.push(format!(
@@ -943,6 +956,7 @@ pub fn fit_samples(
         params: defs,
         cov,
         free_names,
+        yield_cap_fit,
     })
 }
 
@@ -999,14 +1013,33 @@ pub fn run_fit(
         date: crate::law::file::utc_now_iso8601(),
         notes: "fitted by grainsph fit; statistics in the report file next to this law".into(),
     };
-    let lf = crate::law::LawFile::from_law(
+    let mut lf = crate::law::LawFile::from_law(
         &outcome.law,
         "fitted",
         Some(outcome.report.summary_json()),
         prov,
     );
+    lf.yield_cap = outcome
+        .law
+        .yield_cap
+        .map(|c| crate::law::file::YieldCapFile::new(&c, outcome.yield_cap_fit.clone()));
     lf.save(out)?;
     let mut msg = outcome.report.text_summary();
+    if let (Some(c), Some(f)) = (&outcome.law.yield_cap, &outcome.yield_cap_fit) {
+        msg.push_str(&format!(
+            "\nyield cap: M = {:.4} (q/p quantile {} of {} steady-shear samples of {:?}; median {:.4}): friction angle {:.2} deg in triaxial compression, {:.2} deg at the DEM's b = {:.3} (DEM mean {:.2} deg), {:.2} deg in plane strain with sigma_2 = p",
+            c.m,
+            f.quantile,
+            f.samples,
+            f.runs_used,
+            f.q_over_p_median,
+            c.friction_angle_deg(0.0),
+            c.friction_angle_deg(f.lode_b_mean),
+            f.lode_b_mean,
+            f.dem_friction_angle_mean_deg,
+            c.friction_angle_deg(0.5)
+        ));
+    }
     if plots.unwrap_or(cfg.fit.plots) {
         let dir = PathBuf::from(format!("{}-plots", stem.display()));
         std::fs::create_dir_all(&dir).map_err(|cause| CalibrateError::Io {

@@ -7,6 +7,7 @@
 
 use super::family::{Coef, Family};
 use super::state::{StateEquation, StateForm};
+use super::yield_cap::{friction_angle_deg, DruckerPrager, YieldCapFit};
 use super::yuu_umekage::{LawOptions, Units, Validity, YuuUmekage};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -108,6 +109,54 @@ pub struct Provenance {
     pub notes: String,
 }
 
+/// Equivalent Mohr-Coulomb angles of a yield cap, degrees (informative: recomputed from M
+/// when written, not read back).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionAngles {
+    /// Triaxial compression (b = 0): sin(phi) = 3M/(6 + M).
+    pub triaxial_compression: f64,
+    /// Plane strain with sigma_2 = p (b = 1/2): sin(phi) = M/sqrt(3).
+    pub plane_strain_sigma2_eq_p: f64,
+    /// At the mean b of the DEM samples M was fitted on (absent for a hand-written cap).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_dem_lode_b: Option<f64>,
+}
+
+/// Yield cap block: a Drucker-Prager cone q <= M p on the static + rate stress
+/// (q = sqrt(3/2 s:s), p = tr(sigma)/3; see `law::yield_cap`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct YieldCapFile {
+    /// Only "drucker_prager".
+    pub form: String,
+    /// Cone slope M, unit "1".
+    #[serde(rename = "M")]
+    pub m: Quantity,
+    /// Equivalent friction angles (informative).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction_angle_deg: Option<FrictionAngles>,
+    /// How M was fitted (absent for a hand-written cap).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<YieldCapFit>,
+}
+
+impl YieldCapFile {
+    /// Block for cap `c`, with the fit record `fit` (its mean Lode b gives the third angle).
+    pub fn new(c: &DruckerPrager, fit: Option<YieldCapFit>) -> YieldCapFile {
+        YieldCapFile {
+            form: "drucker_prager".into(),
+            m: Quantity::new(c.m, "1"),
+            friction_angle_deg: Some(FrictionAngles {
+                triaxial_compression: friction_angle_deg(c.m, 0.0),
+                plane_strain_sigma2_eq_p: friction_angle_deg(c.m, 0.5),
+                at_dem_lode_b: fit.as_ref().map(|f| friction_angle_deg(c.m, f.lode_b_mean)),
+            }),
+            fit,
+        }
+    }
+}
+
 /// The law file.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -130,6 +179,9 @@ pub struct LawFile {
     pub rate: RateFile,
     /// Fitted ranges.
     pub validity: Validity,
+    /// Frictional yield cap (absent in older law files: no cap, the law as printed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yield_cap: Option<YieldCapFile>,
     /// Fit statistics (summary of the calibration report); null for a hand-written law.
     pub fit: Option<serde_json::Value>,
     /// Provenance.
@@ -255,6 +307,7 @@ impl LawFile {
                 gravity: Quantity::new(law.gravity, "m/s^2"),
             },
             validity: law.validity,
+            yield_cap: law.yield_cap.map(|c| YieldCapFile::new(&c, None)),
             fit,
             provenance,
         }
@@ -423,6 +476,24 @@ impl LawFile {
             grain_diameter: q("rate.grain_diameter", &self.rate.grain_diameter, "m")?,
             gravity: q("rate.gravity", &self.rate.gravity, "m/s^2")?,
             validity: self.validity,
+            yield_cap: match &self.yield_cap {
+                None => None,
+                Some(y) => {
+                    if y.form != "drucker_prager" {
+                        return Err(bad(
+                            "yield_cap.form",
+                            format!("unknown yield cap form '{}' (known: drucker_prager)", y.form),
+                        ));
+                    }
+                    let c = DruckerPrager {
+                        m: q("yield_cap.M", &y.m, "1")?,
+                    };
+                    if let Some(m) = c.check() {
+                        return Err(bad("yield_cap.M", m));
+                    }
+                    Some(c)
+                }
+            },
         };
         if let Some(m) = law.check() {
             return Err(bad("<law>", m));

@@ -10,11 +10,13 @@ pub mod family;
 pub mod file;
 pub mod handwritten;
 pub mod state;
+pub mod yield_cap;
 pub mod yuu_umekage;
 
 pub use family::{Coef, Family};
 pub use file::{LawFile, LawFileError};
 pub use state::{StateEquation, StateForm};
+pub use yield_cap::{CapAction, DruckerPrager, YieldCapFit};
 pub use yuu_umekage::{
     LawOptions, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage,
 };
@@ -31,6 +33,10 @@ pub struct ClampCounts {
     pub rate: u64,
     /// Total evaluations.
     pub evaluations: u64,
+    /// Stresses the yield cap changed (deviator scaled onto the cone, or a mean tension set
+    /// to zero); counted by [`ConstitutiveLaw::admissible`] (absent in older outputs: 0).
+    #[serde(default)]
+    pub yield_cap: u64,
 }
 
 impl ClampCounts {
@@ -40,6 +46,7 @@ impl ClampCounts {
         self.density += o.density;
         self.rate += o.rate;
         self.evaluations += o.evaluations;
+        self.yield_cap += o.yield_cap;
     }
 }
 
@@ -73,6 +80,13 @@ pub trait ConstitutiveLaw: Send + Sync {
     fn cap_strain(&self, e: &mut Matrix3<f64>) -> bool {
         let _ = e;
         false
+    }
+    /// The nearest stress the material can carry: the law's frictional yield cap applied to a
+    /// stress it returned (after any tension cutoff), counted in `clamps.yield_cap` when it
+    /// acts. The default (no cap) returns `s` unchanged.
+    fn admissible(&self, s: &Matrix3<f64>, clamps: &mut ClampCounts) -> Matrix3<f64> {
+        let _ = clamps;
+        *s
     }
     /// Density below which the material carries no strain memory (reset rule), kg/m^3.
     fn rho_0(&self) -> f64;

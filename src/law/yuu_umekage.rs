@@ -34,6 +34,7 @@
 
 use super::family::Coef;
 use super::state::StateEquation;
+use super::yield_cap::{CapAction, DruckerPrager};
 use super::{ClampCounts, ConstitutiveLaw};
 use nalgebra::Matrix3;
 
@@ -183,6 +184,9 @@ pub struct YuuUmekage {
     pub gravity: f64,
     /// Validity ranges.
     pub validity: Validity,
+    /// Frictional yield cap applied by [`ConstitutiveLaw::admissible`] (None: no cap). Never
+    /// part of [`YuuUmekage::stress_parts`]: the fit sees the law as printed.
+    pub yield_cap: Option<DruckerPrager>,
 }
 
 /// Static stress, rate stress and the scale tau of one evaluation.
@@ -496,6 +500,9 @@ impl YuuUmekage {
         if let Some(m) = self.state.check() {
             return Some(m);
         }
+        if let Some(m) = self.yield_cap.as_ref().and_then(|c| c.check()) {
+            return Some(m);
+        }
         let scalars = [
             ("alpha", self.alpha),
             ("B1", self.b1),
@@ -607,6 +614,19 @@ impl ConstitutiveLaw for YuuUmekage {
             true
         } else {
             false
+        }
+    }
+    #[inline]
+    fn admissible(&self, s: &Matrix3<f64>, clamps: &mut ClampCounts) -> Matrix3<f64> {
+        match &self.yield_cap {
+            None => *s,
+            Some(c) => {
+                let (out, act) = c.apply(s);
+                if act != CapAction::Kept {
+                    clamps.yield_cap += 1;
+                }
+                out
+            }
         }
     }
     fn rho_0(&self) -> f64 {

@@ -539,6 +539,8 @@ impl<L: ConstitutiveLaw> Sph<L> {
                     if cutoff && !compressive(&s) {
                         s = clip_tension(&s);
                     }
+                    // The law's yield cap after the cutoff: clipping tension can raise q/p.
+                    s = law.admissible(&s, &mut cc);
                     *sig = s;
                     b.c = law.wave_speed(&e_eff, rc);
                     b.s = Sym::from_matrix(&(s / (rho * rho))).c;
