@@ -482,7 +482,10 @@ impl LawFile {
                     if y.form != "drucker_prager" {
                         return Err(bad(
                             "yield_cap.form",
-                            format!("unknown yield cap form '{}' (known: drucker_prager)", y.form),
+                            format!(
+                                "unknown yield cap form '{}' (known: drucker_prager)",
+                                y.form
+                            ),
                         ));
                     }
                     let c = DruckerPrager {
