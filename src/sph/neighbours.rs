@@ -68,8 +68,8 @@ impl Grid {
 #[inline]
 fn spread3(v: u64) -> u64 {
     let mut x = v & 0x1f_ffff;
-    x = (x | (x << 32)) & 0x1f00_0000_00ff_ff;
-    x = (x | (x << 16)) & 0x1f_0000_ff00_00ff;
+    x = (x | (x << 32)) & 0x001f_0000_0000_ffff;
+    x = (x | (x << 16)) & 0x001f_0000_ff00_00ff;
     x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
     x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
     x = (x | (x << 2)) & 0x1249_2492_4924_9249;
@@ -395,5 +395,17 @@ impl NeighbourList {
     #[inline]
     pub fn of(&self, i: usize) -> &[u32] {
         &self.list[self.offsets[i]..self.offsets[i + 1]]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn spread3_interleaves_bits() {
+        // Bit k of v must land on bit 3k, for every bit of the 21 used.
+        for v in [0u64, 1, 2, 3, 0x15_5555, 0x1f_ffff, 123_456, 0x10_0000] {
+            let naive = (0..21).fold(0u64, |m, k| m | (((v >> k) & 1) << (3 * k)));
+            assert_eq!(super::spread3(v), naive, "v = {v:#x}");
+        }
     }
 }

@@ -121,8 +121,8 @@ pub struct CellResult {
     pub energy_change: f64,
     /// Largest density reached / rho_max.
     pub rho_max_ratio: f64,
-    /// Law clamp counts (strain, density, rate) at the end.
-    pub law_clamps: [u64; 3],
+    /// Law clamp counts (strain, density, rate, yield cap) at the end.
+    pub law_clamps: [u64; 4],
     /// Solver density clamps.
     pub density_clamps: u64,
     /// Wall time, s.
@@ -236,7 +236,7 @@ pub fn run_cell(
         energy_gain: 0.0,
         energy_change: 0.0,
         rho_max_ratio: 0.0,
-        law_clamps: [0; 3],
+        law_clamps: [0; 4],
         density_clamps: 0,
         wall_s: 0.0,
     };
@@ -334,7 +334,12 @@ pub fn run_cell(
     r.time = solver.time();
     r.rho_max_ratio = rho_peak / rho_max;
     let d = solver.diagnostics();
-    r.law_clamps = [d.eval.law.strain, d.eval.law.density, d.eval.law.rate];
+    r.law_clamps = [
+        d.eval.law.strain,
+        d.eval.law.density,
+        d.eval.law.rate,
+        d.eval.law.yield_cap,
+    ];
     r.density_clamps = d.density_clamps;
     r.mass_error = (solver.mass_in() + solver.mass_out() - mass0) / mass0;
     r.mass_escaped = solver.mass_out() / mass0;
@@ -459,6 +464,7 @@ pub fn stability(opts: &StabilityOptions) -> Result<Value, SweepError> {
         "rho_max_ratio",
         "law_strain_clamps",
         "law_density_clamps",
+        "law_yield_cap_clamps",
         "density_clamps",
         "wall_s",
         "diagnosis",
@@ -483,6 +489,7 @@ pub fn stability(opts: &StabilityOptions) -> Result<Value, SweepError> {
             format!("{:.4}", r.rho_max_ratio),
             r.law_clamps[0].to_string(),
             r.law_clamps[1].to_string(),
+            r.law_clamps[3].to_string(),
             r.density_clamps.to_string(),
             format!("{:.2}", r.wall_s),
             r.diagnosis.clone(),
