@@ -129,6 +129,31 @@ pub struct Gas {
     pub solves: u64,
     /// Total CG iterations.
     pub iterations: u64,
+    /// Work arrays of a step, kept between steps (no allocation per step).
+    scratch: Scratch,
+}
+
+/// Work arrays of [`Gas::step`] (their content between steps is of no meaning, except
+/// `grad_p`: the pressure gradient on the faces after the last step).
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    /// Predicted velocity u* and then u~ per component.
+    ut: [Vec<f64>; 3],
+    /// Phi^2 / a and Phi / a per face.
+    cf: [Vec<f64>; 3],
+    pa: [Vec<f64>; 3],
+    /// Voidage on the faces.
+    phif: [Vec<f64>; 3],
+    /// Pressure gradient on the faces after the last step (0 on fixed and blocked faces).
+    grad_p: [Vec<f64>; 3],
+    rhs: Vec<f64>,
+    diag: Vec<f64>,
+    /// Off-diagonals A(c, c + e_a) <= 0 per axis (0 past the grid), flat by cell.
+    offs: [Vec<f64>; 3],
+    /// 1 / sqrt(e_c) of the MIC(0) factor and the factor's off-diagonals offs[a] * mic.
+    mic: Vec<f64>,
+    lmul: [Vec<f64>; 3],
+    ws: pcg::Workspace,
 }
 
 /// Offsets of the unit vectors.
@@ -196,6 +221,7 @@ impl Gas {
             last_solve: SolveReport::default(),
             solves: 0,
             iterations: 0,
+            scratch: Scratch::default(),
             grid,
         };
         g.apply_normal_bc();
@@ -253,59 +279,38 @@ impl Gas {
 
     /// Set the normal velocity on boundary faces with a fixed one, and zero on blocked faces.
     fn apply_normal_bc(&mut self) {
-        let g = self.grid.clone();
+        let g = &self.grid;
         for a in 0..3 {
             let m = g.fdims(a);
-            for j2 in 0..m[2] {
-                for j1 in 0..m[1] {
-                    for j0 in 0..m[0] {
-                        let f = [j0, j1, j2];
-                        let i = g.face(a, f);
-                        if f[a] == 0 || f[a] == g.n[a] {
-                            let hi = f[a] == g.n[a];
-                            match self.faces.get(a, hi) {
-                                FaceBc::Wall | FaceBc::Slip => self.u[a][i] = 0.0,
-                                FaceBc::Inflow { velocity } => {
-                                    self.u[a][i] = if hi { -velocity.si } else { velocity.si }
-                                }
-                                FaceBc::Open { .. } => {}
+            for hi in [false, true] {
+                let v = match self.faces.get(a, hi) {
+                    FaceBc::Wall | FaceBc::Slip => 0.0,
+                    FaceBc::Inflow { velocity } => {
+                        if hi {
+                            -velocity.si
+                        } else {
+                            velocity.si
+                        }
+                    }
+                    FaceBc::Open { .. } => continue,
+                };
+                let ka = if hi { g.n[a] } else { 0 };
+                for j2 in 0..m[2] {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            let f = [j0, j1, j2];
+                            if f[a] == ka {
+                                self.u[a][g.face(a, f)] = v;
                             }
-                        } else if self.blocked[a][i] {
-                            self.u[a][i] = 0.0;
                         }
                     }
                 }
             }
-        }
-    }
-
-    /// Velocity of component `a` at face `f` displaced by one along axis `b` (`up`), with the
-    /// ghost value of the boundary condition where that leaves the grid (only for b != a).
-    #[inline]
-    fn nb(&self, a: usize, f: [usize; 3], b: usize, up: bool) -> f64 {
-        let g = &self.grid;
-        let here = self.u[a][g.face(a, f)];
-        let mut q = f;
-        if up {
-            if q[b] + 1 >= g.fdims(a)[b] {
-                return self.ghost(a, b, true, here);
+            for (u, &b) in self.u[a].iter_mut().zip(&self.blocked[a]) {
+                if b {
+                    *u = 0.0;
+                }
             }
-            q[b] += 1;
-        } else {
-            if q[b] == 0 {
-                return self.ghost(a, b, false, here);
-            }
-            q[b] -= 1;
-        }
-        self.u[a][g.face(a, q)]
-    }
-
-    /// Ghost of tangential component `a` across the domain face normal to `b`.
-    #[inline]
-    fn ghost(&self, _a: usize, b: usize, hi: bool, inside: f64) -> f64 {
-        match self.faces.get(b, hi) {
-            FaceBc::Wall | FaceBc::Inflow { .. } => -inside,
-            FaceBc::Slip | FaceBc::Open { .. } => inside,
         }
     }
 
@@ -344,53 +349,122 @@ impl Gas {
     }
 
     /// One gas step of `dt` with the drag fields `k`, `ku` and solid flux `js` already set.
+    ///
+    /// Every loop writes each output point once from inputs it does not write (the
+    /// parallel ones by fixed z-planes), so the result is the same on any thread count.
     pub fn step(&mut self, dt: f64) -> Result<SolveReport, AirError> {
+        use rayon::prelude::*;
+        let mut sc = std::mem::take(&mut self.scratch);
         let g = self.grid.clone();
-        let nu = self.mu / self.rho;
-        // 1. Predictor on interior faces.
-        let mut us: [Vec<f64>; 3] = self.u.clone();
+        let nc = g.cells();
+        for a in 0..3 {
+            let nf = g.faces(a);
+            for v in [
+                &mut sc.ut[a],
+                &mut sc.cf[a],
+                &mut sc.pa[a],
+                &mut sc.phif[a],
+                &mut sc.grad_p[a],
+                &mut sc.offs[a],
+                &mut sc.lmul[a],
+            ] {
+                v.clear();
+            }
+            sc.ut[a].resize(nf, 0.0);
+            sc.cf[a].resize(nf, 0.0);
+            sc.pa[a].resize(nf, 0.0);
+            sc.phif[a].resize(nf, 0.0);
+            sc.grad_p[a].resize(nf, 0.0);
+            sc.offs[a].resize(nc, 0.0);
+            sc.lmul[a].resize(nc, 0.0);
+        }
+        sc.rhs.clear();
+        sc.rhs.resize(nc, 0.0);
+        sc.diag.clear();
+        sc.diag.resize(nc, 0.0);
+        let this = &*self;
+        // Voidage on the faces (mean of the two cells; the adjacent cell on the boundary).
         for a in 0..3 {
             let m = g.fdims(a);
-            for j2 in 0..m[2] {
-                for j1 in 0..m[1] {
-                    for j0 in 0..m[0] {
-                        let f = [j0, j1, j2];
-                        if !self.active(a, f) {
-                            continue;
+            sc.phif[a]
+                .par_chunks_mut(m[0] * m[1])
+                .enumerate()
+                .for_each(|(j2, pl)| {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            pl[j0 + m[0] * j1] = this.phi_face(a, [j0, j1, j2]);
                         }
-                        let i = g.face(a, f);
-                        let u = self.u[a][i];
-                        let mut adv = 0.0;
-                        let mut lap = 0.0;
-                        let mut cm = f;
-                        cm[a] -= 1;
-                        for b in 0..3 {
-                            let (dm, dp) = if b == a || g.n[b] > 1 {
-                                (self.nb(a, f, b, false), self.nb(a, f, b, true))
-                            } else {
-                                // A single layer of cells across b: no variation along b.
-                                (u, u)
-                            };
-                            let db = g.d[b];
-                            let vel = if b == a {
-                                u
-                            } else {
-                                0.25 * (self.u[b][g.face(b, cm)]
-                                    + self.u[b][g.face(b, add(cm, E[b]))]
-                                    + self.u[b][g.face(b, f)]
-                                    + self.u[b][g.face(b, add(f, E[b]))])
-                            };
-                            adv += if vel > 0.0 {
-                                vel * (u - dm) / db
-                            } else {
-                                vel * (dp - u) / db
-                            };
-                            lap += (dp - 2.0 * u + dm) / (db * db);
-                        }
-                        us[a][i] = u + dt * (-adv + nu * lap + self.gravity[a]);
                     }
-                }
-            }
+                });
+        }
+        // 1. Predictor on interior faces.
+        let nu = self.mu / self.rho;
+        let ghost_sign = |b: usize, hi: bool| match self.faces.get(b, hi) {
+            FaceBc::Wall | FaceBc::Inflow { .. } => -1.0,
+            FaceBc::Slip | FaceBc::Open { .. } => 1.0,
+        };
+        for a in 0..3 {
+            let m = g.fdims(a);
+            let sf = [1, m[0], m[0] * m[1]];
+            let ua = &self.u[a];
+            sc.ut[a]
+                .par_chunks_mut(m[0] * m[1])
+                .enumerate()
+                .for_each(|(j2, pl)| {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            let f = [j0, j1, j2];
+                            let i = g.face(a, f);
+                            let u = ua[i];
+                            let out = &mut pl[j0 + m[0] * j1];
+                            if !this.active(a, f) {
+                                *out = u;
+                                continue;
+                            }
+                            let mut adv = 0.0;
+                            let mut lap = 0.0;
+                            let mut cm = f;
+                            cm[a] -= 1;
+                            for b in 0..3 {
+                                let (dm, dp) = if b == a {
+                                    (ua[i - sf[a]], ua[i + sf[a]])
+                                } else if g.n[b] > 1 {
+                                    let dm = if f[b] == 0 {
+                                        ghost_sign(b, false) * u
+                                    } else {
+                                        ua[i - sf[b]]
+                                    };
+                                    let dp = if f[b] + 1 >= m[b] {
+                                        ghost_sign(b, true) * u
+                                    } else {
+                                        ua[i + sf[b]]
+                                    };
+                                    (dm, dp)
+                                } else {
+                                    // A single layer of cells across b: no variation along b.
+                                    (u, u)
+                                };
+                                let db = g.d[b];
+                                let vel = if b == a {
+                                    u
+                                } else {
+                                    let ub = &this.u[b];
+                                    0.25 * (ub[g.face(b, cm)]
+                                        + ub[g.face(b, add(cm, E[b]))]
+                                        + ub[g.face(b, f)]
+                                        + ub[g.face(b, add(f, E[b]))])
+                                };
+                                adv += if vel > 0.0 {
+                                    vel * (u - dm) / db
+                                } else {
+                                    vel * (dp - u) / db
+                                };
+                                lap += (dp - 2.0 * u + dm) / (db * db);
+                            }
+                            *out = u + dt * (-adv + nu * lap + this.gravity[a]);
+                        }
+                    }
+                });
             // Open boundary faces: zero normal gradient of the predicted velocity.
             for hi in [false, true] {
                 if self.faces.get(a, hi).fixed_normal() || g.n[a] < 2 {
@@ -406,114 +480,164 @@ impl Gas {
                             }
                             let mut fi = f;
                             fi[a] = ki;
-                            us[a][g.face(a, f)] = us[a][g.face(a, fi)];
+                            sc.ut[a][g.face(a, f)] = sc.ut[a][g.face(a, fi)];
                         }
                     }
                 }
             }
         }
         // 2. Implicit drag: u~ and the face coefficients c = Phi^2 / a, Phi / a.
-        let mut ut: [Vec<f64>; 3] = us;
-        let mut cf: [Vec<f64>; 3] = [
-            vec![0.0; g.faces(0)],
-            vec![0.0; g.faces(1)],
-            vec![0.0; g.faces(2)],
-        ];
-        let mut pa: [Vec<f64>; 3] = cf.clone();
         for a in 0..3 {
             let m = g.fdims(a);
-            for j2 in 0..m[2] {
-                for j1 in 0..m[1] {
-                    for j0 in 0..m[0] {
-                        let f = [j0, j1, j2];
-                        let i = g.face(a, f);
-                        let boundary = f[a] == 0 || f[a] == g.n[a];
-                        let open = boundary && !self.faces.get(a, f[a] == g.n[a]).fixed_normal();
-                        if !(self.active(a, f) || open) {
-                            continue;
+            let pl = m[0] * m[1];
+            let (ka, kua, phia) = (&self.k[a], &self.ku[a], &sc.phif[a]);
+            sc.ut[a]
+                .par_chunks_mut(pl)
+                .zip(sc.cf[a].par_chunks_mut(pl))
+                .zip(sc.pa[a].par_chunks_mut(pl))
+                .enumerate()
+                .for_each(|(j2, ((ut, cf), pa))| {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            let f = [j0, j1, j2];
+                            let i = g.face(a, f);
+                            let l = j0 + m[0] * j1;
+                            let boundary = f[a] == 0 || f[a] == g.n[a];
+                            let open =
+                                boundary && !this.faces.get(a, f[a] == g.n[a]).fixed_normal();
+                            if !(this.active(a, f) || open) {
+                                continue;
+                            }
+                            let ph = phia[i];
+                            let r = this.rho * ph / dt;
+                            let aa = r + ka[i];
+                            ut[l] = (r * ut[l] + kua[i]) / aa;
+                            cf[l] = ph * ph / aa;
+                            pa[l] = ph / aa;
                         }
-                        let ph = self.phi_face(a, f);
-                        let r = self.rho * ph / dt;
-                        let aa = r + self.k[a][i];
-                        ut[a][i] = (r * ut[a][i] + self.ku[a][i]) / aa;
-                        cf[a][i] = ph * ph / aa;
-                        pa[a][i] = ph / aa;
                     }
-                }
-            }
+                });
         }
         // 3. Pressure: L p = b, L p = sum_nb (A c / d)(p_c - p_nb) + sum_open (2 A c / d) p_c.
-        let mut rhs = vec![0.0; g.cells()];
-        let mut diag = vec![0.0; g.cells()];
-        for k2 in 0..g.n[2] {
-            for k1 in 0..g.n[1] {
-                for k0 in 0..g.n[0] {
-                    let c = [k0, k1, k2];
-                    let ci = g.cell(c);
-                    let mut div = 0.0;
-                    for a in 0..3 {
-                        let area = g.area(a);
-                        for (s, f) in [(-1.0, c), (1.0, add(c, E[a]))] {
-                            let fi = g.face(a, f);
-                            let flux = self.phi_face(a, f) * ut[a][fi] + self.js[a][fi];
-                            div += s * area * flux;
-                            let boundary = f[a] == 0 || f[a] == g.n[a];
-                            if boundary {
-                                if let FaceBc::Open { pressure } = self.faces.get(a, f[a] == g.n[a])
-                                {
-                                    let w = 2.0 * area * cf[a][fi] / g.d[a];
-                                    diag[ci] += w;
-                                    rhs[ci] += w * pressure.si;
+        {
+            let plane = g.n[0] * g.n[1];
+            let (ut, cf, phif) = (&sc.ut, &sc.cf, &sc.phif);
+            let [o0, o1, o2] = &mut sc.offs;
+            sc.rhs
+                .par_chunks_mut(plane)
+                .zip(sc.diag.par_chunks_mut(plane))
+                .zip(o0.par_chunks_mut(plane))
+                .zip(o1.par_chunks_mut(plane))
+                .zip(o2.par_chunks_mut(plane))
+                .enumerate()
+                .for_each(|(k2, ((((rhs, diag), o0), o1), o2))| {
+                    let offs = [o0, o1, o2];
+                    for k1 in 0..g.n[1] {
+                        for k0 in 0..g.n[0] {
+                            let c = [k0, k1, k2];
+                            let l = k0 + g.n[0] * k1;
+                            let mut div = 0.0;
+                            let mut dg = 0.0;
+                            let mut rh = 0.0;
+                            for a in 0..3 {
+                                let area = g.area(a);
+                                for (s, f) in [(-1.0, c), (1.0, add(c, E[a]))] {
+                                    let fi = g.face(a, f);
+                                    let flux = phif[a][fi] * ut[a][fi] + this.js[a][fi];
+                                    div += s * area * flux;
+                                    let boundary = f[a] == 0 || f[a] == g.n[a];
+                                    if boundary {
+                                        if let FaceBc::Open { pressure } =
+                                            this.faces.get(a, f[a] == g.n[a])
+                                        {
+                                            let w = 2.0 * area * cf[a][fi] / g.d[a];
+                                            dg += w;
+                                            rh += w * pressure.si;
+                                        }
+                                    } else {
+                                        dg += area * cf[a][fi] / g.d[a];
+                                    }
                                 }
-                            } else {
-                                diag[ci] += area * cf[a][fi] / g.d[a];
+                                offs[a][l] = if c[a] + 1 < g.n[a] {
+                                    -(area / g.d[a]) * cf[a][g.face(a, add(c, E[a]))]
+                                } else {
+                                    0.0
+                                };
                             }
+                            diag[l] = dg;
+                            rhs[l] = rh - div;
                         }
                     }
-                    rhs[ci] -= div;
-                }
-            }
+                });
         }
         let singular = (0..6).all(|f| self.faces.get(f / 2, f % 2 == 1).fixed_normal());
         let mut op = Poisson {
             g: &g,
-            cf: &cf,
-            diag: &diag,
+            diag: &sc.diag,
             singular,
-            offs: [vec![], vec![], vec![]],
-            stride: [1, 1, 1],
-            mic: vec![],
+            offs: &sc.offs,
+            stride: [1, g.n[0], g.n[0] * g.n[1]],
+            mic: &mut sc.mic,
+            lmul: &mut sc.lmul,
         };
         op.factor();
-        let rep = pcg::solve(&op, &rhs, &mut self.p, self.tolerance, self.max_iterations);
+        let rep = pcg::solve_with(
+            &op,
+            &sc.rhs,
+            &mut self.p,
+            self.tolerance,
+            self.max_iterations,
+            &mut sc.ws,
+        );
         self.solves += 1;
         self.iterations += rep.iterations as u64;
         self.last_solve = rep;
         if !rep.converged {
+            self.scratch = sc;
             return Err(AirError::Solver(format!(
                 "pressure CG did not reach the relative residual {:.1e} in {} iterations (at {:.2e})",
                 self.tolerance, rep.iterations, rep.relative_residual
             )));
         }
-        // 4. Correction.
+        // 4. Correction (and the face pressure gradient for the coupling).
         for a in 0..3 {
             let m = g.fdims(a);
-            for j2 in 0..m[2] {
-                for j1 in 0..m[1] {
-                    for j0 in 0..m[0] {
-                        let f = [j0, j1, j2];
-                        let i = g.face(a, f);
-                        if pa[a][i] == 0.0 {
-                            continue;
+            let pl = m[0] * m[1];
+            let this = &*self;
+            let (ut, pa) = (&sc.ut[a], &sc.pa[a]);
+            sc.grad_p[a]
+                .par_chunks_mut(pl)
+                .enumerate()
+                .for_each(|(j2, gp)| {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            gp[j0 + m[0] * j1] = this.grad_p(a, [j0, j1, j2]);
                         }
-                        let gp = self.grad_p(a, f);
-                        self.u[a][i] = ut[a][i] - pa[a][i] * gp;
                     }
-                }
-            }
+                });
+            let gp = &sc.grad_p[a];
+            self.u[a]
+                .par_chunks_mut(pl)
+                .enumerate()
+                .for_each(|(j2, u)| {
+                    let i0 = j2 * pl;
+                    for l in 0..pl {
+                        let i = i0 + l;
+                        if pa[i] != 0.0 {
+                            u[l] = ut[i] - pa[i] * gp[i];
+                        }
+                    }
+                });
         }
+        self.scratch = sc;
         self.apply_normal_bc();
         Ok(rep)
+    }
+
+    /// The pressure gradient on the faces of component `a` after the last step (the
+    /// values of [`Gas::grad_p`] then; empty before the first step), Pa/m.
+    pub fn face_grad_p(&self, a: usize) -> &[f64] {
+        &self.scratch.grad_p[a]
     }
 
     /// Pressure gradient along `a` on face `f` (interior: centred difference; open
@@ -596,69 +720,62 @@ impl Gas {
 /// The pressure operator as a matrix-free SPD operator, preconditioned by MIC(0).
 struct Poisson<'a> {
     g: &'a Grid,
-    cf: &'a [Vec<f64>; 3],
     diag: &'a [f64],
     singular: bool,
     /// Off-diagonals A(c, c + e_a) <= 0 per axis (0 past the grid), flat by cell.
-    offs: [Vec<f64>; 3],
+    offs: &'a [Vec<f64>; 3],
     /// Flat-index strides per axis.
     stride: [usize; 3],
     /// 1 / sqrt(e_c) of the modified incomplete Cholesky factor (Bridson 2008, ch. 4).
-    mic: Vec<f64>,
+    mic: &'a mut Vec<f64>,
+    /// The factor's off-diagonals offs[a][c] * mic[c].
+    lmul: &'a mut [Vec<f64>; 3],
 }
 
 impl Poisson<'_> {
-    /// Off-diagonals and the MIC(0) factor, tau = 0.97, with a safety fallback to the
-    /// diagonal where the factor would lose positivity.
+    /// The MIC(0) factor, tau = 0.97, with a safety fallback to the diagonal where the
+    /// factor would lose positivity.
+    ///
+    /// The sweeps here and in `precondition` need no test of the grid edge: the cell one
+    /// stride below a cell on the lower edge of axis a is on the upper edge of a (previous
+    /// row or plane), where offs[a] is 0, so its term vanishes exactly.
     fn factor(&mut self) {
-        let g = self.g;
-        let n = g.cells();
-        self.stride = [1, g.n[0], g.n[0] * g.n[1]];
-        for a in 0..3 {
-            let w = g.area(a) / g.d[a];
-            let mut o = vec![0.0; n];
-            for k2 in 0..g.n[2] {
-                for k1 in 0..g.n[1] {
-                    for k0 in 0..g.n[0] {
-                        let c = [k0, k1, k2];
-                        if c[a] + 1 < g.n[a] {
-                            o[g.cell(c)] = -w * self.cf[a][g.face(a, add(c, E[a]))];
-                        }
-                    }
-                }
-            }
-            self.offs[a] = o;
-        }
+        let n = self.g.cells();
+        let st = self.stride;
         let (tau, sigma) = (0.97, 0.25);
-        let mut pc = vec![0.0; n];
-        for k2 in 0..g.n[2] {
-            for k1 in 0..g.n[1] {
-                for k0 in 0..g.n[0] {
-                    let c = [k0, k1, k2];
-                    let ci = g.cell(c);
-                    let mut e = self.diag[ci];
-                    for a in 0..3 {
-                        if c[a] == 0 {
-                            continue;
-                        }
-                        let mi = ci - self.stride[a];
-                        let pm = pc[mi];
-                        let am = self.offs[a][mi];
-                        e -= (am * pm).powi(2);
-                        let others: f64 =
-                            (0..3).filter(|&b| b != a).map(|b| self.offs[b][mi]).sum();
-                        e -= tau * am * others * pm * pm;
-                    }
-                    if e < sigma * self.diag[ci] {
-                        e = self.diag[ci];
-                    }
-                    pc[ci] = if e > 0.0 { 1.0 / e.sqrt() } else { 0.0 };
+        let offs = self.offs;
+        self.mic.clear();
+        self.mic.resize(n, 0.0);
+        let pc = &mut *self.mic;
+        for ci in 0..n {
+            let mut e = self.diag[ci];
+            for a in 0..3 {
+                if ci < st[a] {
+                    continue;
                 }
+                let mi = ci - st[a];
+                let pm = pc[mi];
+                let am = offs[a][mi];
+                e -= (am * pm).powi(2);
+                let others: f64 = (0..3).filter(|&b| b != a).map(|b| offs[b][mi]).sum();
+                e -= tau * am * others * pm * pm;
+            }
+            if e < sigma * self.diag[ci] {
+                e = self.diag[ci];
+            }
+            pc[ci] = if e > 0.0 { 1.0 / e.sqrt() } else { 0.0 };
+        }
+        for a in 0..3 {
+            for ((l, o), m) in self.lmul[a].iter_mut().zip(&offs[a]).zip(pc.iter()) {
+                *l = o * m;
             }
         }
-        self.mic = pc;
     }
 }
+
+/// Cells per parallel task of the operator (fixed: the split does not depend on the thread
+/// count, and each output is written once anyway).
+const APPLY_CHUNK: usize = 4096;
 
 impl SpdOperator for Poisson<'_> {
     fn len(&self) -> usize {
@@ -666,30 +783,39 @@ impl SpdOperator for Poisson<'_> {
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         use rayon::prelude::*;
-        let g = self.g;
         let st = self.stride;
-        let plane = st[2];
-        // One z-plane per task (each output cell written once: same result on any thread count).
-        y.par_chunks_mut(plane).enumerate().for_each(|(k2, yp)| {
-            let mut ci = k2 * plane;
-            for k1 in 0..g.n[1] {
-                for k0 in 0..g.n[0] {
-                    let c = [k0, k1, k2];
-                    let mut s = self.diag[ci] * x[ci];
-                    for a in 0..3 {
-                        if c[a] > 0 {
-                            let m = ci - st[a];
-                            s += self.offs[a][m] * x[m];
-                        }
-                        if c[a] + 1 < g.n[a] {
-                            s += self.offs[a][ci] * x[ci + st[a]];
-                        }
+        let n = x.len();
+        let (o0, o1, o2) = (&self.offs[0], &self.offs[1], &self.offs[2]);
+        let d = self.diag;
+        y.par_chunks_mut(APPLY_CHUNK)
+            .enumerate()
+            .for_each(|(k, yc)| {
+                let i0 = k * APPLY_CHUNK;
+                for (l, yv) in yc.iter_mut().enumerate() {
+                    let ci = i0 + l;
+                    let mut s = d[ci] * x[ci];
+                    // Past the grid edge the off-diagonal is 0 (see `factor`).
+                    if ci >= st[0] {
+                        s += o0[ci - st[0]] * x[ci - st[0]];
                     }
-                    yp[ci - k2 * plane] = s;
-                    ci += 1;
+                    if ci + st[0] < n {
+                        s += o0[ci] * x[ci + st[0]];
+                    }
+                    if ci >= st[1] {
+                        s += o1[ci - st[1]] * x[ci - st[1]];
+                    }
+                    if ci + st[1] < n {
+                        s += o1[ci] * x[ci + st[1]];
+                    }
+                    if ci >= st[2] {
+                        s += o2[ci - st[2]] * x[ci - st[2]];
+                    }
+                    if ci + st[2] < n {
+                        s += o2[ci] * x[ci + st[2]];
+                    }
+                    *yv = s;
                 }
-            }
-        });
+            });
     }
     fn diagonal(&self, d: &mut [f64]) {
         d.copy_from_slice(self.diag);
@@ -701,41 +827,38 @@ impl SpdOperator for Poisson<'_> {
             }
             return;
         }
-        let g = self.g;
         let st = self.stride;
+        let n = r.len();
+        let mic = &self.mic[..n];
+        let [l0, l1, l2] = &*self.lmul;
+        let (l0, l1, l2) = (&l0[..n], &l1[..n], &l2[..n]);
         // Forward: L q = r.
-        let mut ci = 0;
-        for k2 in 0..g.n[2] {
-            for k1 in 0..g.n[1] {
-                for k0 in 0..g.n[0] {
-                    let c = [k0, k1, k2];
-                    let mut t = r[ci];
-                    for a in 0..3 {
-                        if c[a] > 0 {
-                            let mi = ci - st[a];
-                            t -= self.offs[a][mi] * self.mic[mi] * z[mi];
-                        }
-                    }
-                    z[ci] = t * self.mic[ci];
-                    ci += 1;
-                }
+        for ci in 0..n {
+            let mut t = r[ci];
+            if ci >= st[0] {
+                t -= l0[ci - st[0]] * z[ci - st[0]];
             }
+            if ci >= st[1] {
+                t -= l1[ci - st[1]] * z[ci - st[1]];
+            }
+            if ci >= st[2] {
+                t -= l2[ci - st[2]] * z[ci - st[2]];
+            }
+            z[ci] = t * mic[ci];
         }
         // Backward: L^T z = q.
-        for k2 in (0..g.n[2]).rev() {
-            for k1 in (0..g.n[1]).rev() {
-                for k0 in (0..g.n[0]).rev() {
-                    let c = [k0, k1, k2];
-                    let ci = g.cell(c);
-                    let mut t = z[ci];
-                    for a in 0..3 {
-                        if c[a] + 1 < g.n[a] {
-                            t -= self.offs[a][ci] * self.mic[ci] * z[ci + st[a]];
-                        }
-                    }
-                    z[ci] = t * self.mic[ci];
-                }
+        for ci in (0..n).rev() {
+            let mut t = z[ci];
+            if ci + st[0] < n {
+                t -= l0[ci] * z[ci + st[0]];
             }
+            if ci + st[1] < n {
+                t -= l1[ci] * z[ci + st[1]];
+            }
+            if ci + st[2] < n {
+                t -= l2[ci] * z[ci + st[2]];
+            }
+            z[ci] = t * mic[ci];
         }
     }
     fn singular(&self) -> bool {

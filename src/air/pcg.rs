@@ -41,13 +41,39 @@ pub struct SolveReport {
     pub converged: bool,
 }
 
+/// Dot product with four independent partial sums in a fixed order (vectorisable, and the
+/// same result on every run and thread count).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 fn remove_mean(v: &mut [f64]) {
     let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
     v.iter_mut().for_each(|x| *x -= m);
+}
+
+/// Scratch vectors of a solve, kept between solves to avoid allocating them each time.
+#[derive(Debug, Clone, Default)]
+pub struct Workspace {
+    b: Vec<f64>,
+    dinv: Vec<f64>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
 }
 
 /// Solve A x = b to |b - A x| <= tol |b|, starting from the `x` given (warm start), in at
@@ -59,13 +85,43 @@ pub fn solve<A: SpdOperator>(
     tol: f64,
     max_iter: usize,
 ) -> SolveReport {
+    solve_with(a, b, x, tol, max_iter, &mut Workspace::default())
+}
+
+/// [`solve`] with caller-kept scratch vectors.
+pub fn solve_with<A: SpdOperator>(
+    a: &A,
+    b_in: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iter: usize,
+    ws: &mut Workspace,
+) -> SolveReport {
     let n = a.len();
-    let mut b = b.to_vec();
+    for v in [
+        &mut ws.b,
+        &mut ws.dinv,
+        &mut ws.r,
+        &mut ws.z,
+        &mut ws.p,
+        &mut ws.q,
+    ] {
+        v.resize(n, 0.0);
+    }
+    let Workspace {
+        b,
+        dinv,
+        r,
+        z,
+        p,
+        q,
+    } = ws;
+    b.copy_from_slice(b_in);
     let singular = a.singular();
     if singular {
-        remove_mean(&mut b);
+        remove_mean(b);
     }
-    let bnorm = dot(&b, &b).sqrt();
+    let bnorm = dot(b, b).sqrt();
     if bnorm == 0.0 {
         x.iter_mut().for_each(|v| *v = 0.0);
         return SolveReport {
@@ -74,48 +130,59 @@ pub fn solve<A: SpdOperator>(
             converged: true,
         };
     }
-    let mut dinv = vec![0.0; n];
-    a.diagonal(&mut dinv);
+    a.diagonal(dinv);
     dinv.iter_mut()
         .for_each(|d| *d = if *d > 0.0 { 1.0 / *d } else { 1.0 });
-    let mut r = vec![0.0; n];
-    a.apply(x, &mut r);
+    a.apply(x, r);
     for i in 0..n {
         r[i] = b[i] - r[i];
     }
-    let mut z = vec![0.0; n];
-    a.precondition(&r, &dinv, &mut z);
-    if singular {
-        remove_mean(&mut z);
+    let mut rel = dot(r, r).sqrt() / bnorm;
+    if rel <= tol {
+        if singular {
+            remove_mean(x);
+        }
+        return SolveReport {
+            iterations: 0,
+            relative_residual: rel,
+            converged: true,
+        };
     }
-    let mut p = z.clone();
-    let mut q = vec![0.0; n];
-    let mut rz = dot(&r, &z);
-    let mut rel = dot(&r, &r).sqrt() / bnorm;
+    a.precondition(r, dinv, z);
+    if singular {
+        remove_mean(z);
+    }
+    p.copy_from_slice(z);
+    let mut rz = dot(r, z);
     let mut it = 0;
     while rel > tol && it < max_iter {
-        a.apply(&p, &mut q);
-        let pq = dot(&p, &q);
+        a.apply(p, q);
+        let pq = dot(p, q);
         if pq <= 0.0 {
             break;
         }
         let alpha = rz / pq;
         for i in 0..n {
             x[i] += alpha * p[i];
+        }
+        for i in 0..n {
             r[i] -= alpha * q[i];
         }
-        a.precondition(&r, &dinv, &mut z);
-        if singular {
-            remove_mean(&mut z);
+        it += 1;
+        rel = dot(r, r).sqrt() / bnorm;
+        if rel <= tol {
+            break;
         }
-        let rz_new = dot(&r, &z);
+        a.precondition(r, dinv, z);
+        if singular {
+            remove_mean(z);
+        }
+        let rz_new = dot(r, z);
         let beta = rz_new / rz;
         rz = rz_new;
         for i in 0..n {
             p[i] = z[i] + beta * p[i];
         }
-        it += 1;
-        rel = dot(&r, &r).sqrt() / bnorm;
     }
     if singular {
         remove_mean(x);
