@@ -38,7 +38,8 @@ use crate::sph::coupling::{Coupling, CouplingInput};
 use crate::sph::Dim;
 
 /// Momentum and cost accounting of the coupling.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct AirStats {
     /// Gas intervals (exchange updates).
     pub intervals: u64,
@@ -64,6 +65,24 @@ pub struct AirStats {
     pub voidage_floor_hits: u64,
     /// Walls the grid cannot represent (tilted or between grid planes).
     pub walls_ignored: usize,
+    /// Intervals whose length was set by the gas's own stable step (advective, viscous).
+    pub bound_gas: u64,
+    /// ... by the cap `dt_max`.
+    pub bound_dt_max: u64,
+    /// ... by the solid volume flux (voidage change per interval).
+    pub bound_solid_flux: u64,
+    /// ... by the grains' drag relaxation time.
+    pub bound_drag_relaxation: u64,
+    /// ... by one SPH step being longer than all of these (K = 1).
+    pub bound_sph_step: u64,
+    /// Largest IP speed at the start of an interval, m/s.
+    pub max_ip_speed: f64,
+    /// Wall time of the transfer (stencils, voidage, drag fields), s.
+    pub wall_transfer_s: f64,
+    /// Wall time of the gas steps (predictor, pressure solve, correction), s.
+    pub wall_gas_step_s: f64,
+    /// Wall time of the pressure solves alone (part of `wall_gas_step_s`), s.
+    pub wall_pressure_s: f64,
 }
 
 /// The air phase as a [`Coupling`] of the SPH solver.
@@ -91,10 +110,90 @@ pub struct AirCoupling {
     pub stats: AirStats,
     /// Solid volume on the cells at the last transfer, m^3.
     pub solid: Vec<f64>,
+    /// Work arrays of the transfer, kept between intervals.
+    tr: Transfer,
 }
 
-/// A stencil: (index in the set, weight), weights summing to one.
-type Stencil = Vec<(usize, f64)>;
+/// Kernel stencil of one IP on one point set: the points lo + k, k < cnt per axis (a box),
+/// with their weights stored densely (axis 0 fastest) at `off` in [`Transfer::w`],
+/// normalised over the open points and 0 on closed faces.
+#[derive(Debug, Clone, Copy, Default)]
+struct Tp {
+    lo: [usize; 3],
+    cnt: [usize; 3],
+    off: usize,
+}
+
+impl Tp {
+    fn len(&self) -> usize {
+        self.cnt[0] * self.cnt[1] * self.cnt[2]
+    }
+}
+
+/// Work arrays of the transfer.
+#[derive(Debug, Clone, Default)]
+struct Transfer {
+    /// Stencils per IP: cells, faces of x, y, z.
+    tp: Vec<[Tp; 4]>,
+    /// Weights of all stencils.
+    w: Vec<f64>,
+    /// 1 on the open interior faces of each component, 0 elsewhere.
+    open: [Vec<f64>; 3],
+    /// Drag coefficient C_i per IP, N s/m.
+    coef: Vec<f64>,
+    /// Force sums of the sub-steps per IP.
+    fd: Vec<Vector3<f64>>,
+    fp: Vec<Vector3<f64>>,
+}
+
+/// The whole state of the coupling (gas fields, interval, frozen forces, accounting), for
+/// checkpoints: restoring it into a coupling built from the same scene continues the run
+/// exactly.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct AirState {
+    /// Cells per axis (checked on restore).
+    pub cells: [usize; 3],
+    /// Face velocities, m/s.
+    pub u: [Vec<f64>; 3],
+    /// Gauge pressure, Pa.
+    pub p: Vec<f64>,
+    /// Voidage.
+    pub phi: Vec<f64>,
+    /// Drag fields and solid flux of the current interval.
+    pub k: [Vec<f64>; 3],
+    /// K U_p.
+    pub ku: [Vec<f64>; 3],
+    /// Solid volume flux.
+    pub js: [Vec<f64>; 3],
+    /// Indices of the blocked faces per component.
+    pub blocked: [Vec<usize>; 3],
+    /// Last pressure solve and totals.
+    pub last_solve: super::pcg::SolveReport,
+    /// Pressure solves so far.
+    pub solves: u64,
+    /// CG iterations so far.
+    pub iterations: u64,
+    /// Current interval.
+    pub t_a: f64,
+    /// End of the current interval.
+    pub t_b: f64,
+    /// Whether an interval was started.
+    pub started: bool,
+    /// Frozen forces by particle id, N.
+    pub f_drag: Vec<Vector3<f64>>,
+    /// Frozen pressure forces by particle id, N.
+    pub f_press: Vec<Vector3<f64>>,
+    /// Which ids have a force.
+    pub has_force: Vec<bool>,
+    /// Time of the interval delivered per id, s.
+    pub delivered: Vec<f64>,
+    /// Enabled flags of the walls at the last blocking.
+    pub walls_key: Vec<bool>,
+    /// Accounting.
+    pub stats: AirStats,
+    /// Solid volume on the cells, m^3.
+    pub solid: Vec<f64>,
+}
 
 fn spline(q: f64) -> f64 {
     if q < 1.0 {
@@ -103,6 +202,24 @@ fn spline(q: f64) -> f64 {
         0.25 * (2.0 - q).powi(3)
     } else {
         0.0
+    }
+}
+
+/// Visit the points of a stencil (flat index in an array of dims `m`, weight), in a fixed
+/// order; `w` is the stencil's weight box.
+#[inline]
+fn for_each_point(tp: &Tp, w: &[f64], m: [usize; 3], mut f: impl FnMut(usize, f64)) {
+    let [c0, c1, c2] = tp.cnt;
+    let mut at = 0;
+    for k2 in 0..c2 {
+        let b2 = (tp.lo[2] + k2) * m[1];
+        for k1 in 0..c1 {
+            let base = (b2 + tp.lo[1] + k1) * m[0] + tp.lo[0];
+            for (k0, &wk) in w[at..at + c0].iter().enumerate() {
+                f(base + k0, wk);
+            }
+            at += c0;
+        }
     }
 }
 
@@ -159,6 +276,7 @@ impl AirCoupling {
             walls_key: vec![],
             stats: AirStats::default(),
             solid: vec![0.0; n],
+            tr: Transfer::default(),
         })
     }
 
@@ -167,56 +285,74 @@ impl AirCoupling {
         &self.gas.grid
     }
 
-    /// Kernel stencil of a point `x` with support radius `r` on `set` (None: cells;
-    /// Some(a): the interior open faces of component a).
-    fn stencil(&self, set: Option<usize>, x: &Vector3<f64>, r: f64, out: &mut Stencil) {
-        out.clear();
-        let g = &self.gas.grid;
-        let mut range = [(0usize, 0usize); 3];
+    /// The box of points of `set` (None: cells; Some(a): faces of component a) within the
+    /// support radius `r` of a point `x` along each axis.
+    fn range(g: &Grid, set: Option<usize>, x: &Vector3<f64>, r: f64) -> Tp {
+        let mut tp = Tp::default();
         for b in 0..3 {
             let off = if set == Some(b) { 0.0 } else { 0.5 };
             let npts = if set == Some(b) { g.n[b] + 1 } else { g.n[b] };
             let s = (x[b] - g.lo[b]) / g.d[b] - off;
             let lo = ((s - r / g.d[b]).ceil().max(0.0) as usize).min(npts - 1);
             let hi = ((s + r / g.d[b]).floor().max(0.0) as usize).min(npts - 1);
-            range[b] = (lo, hi.max(lo));
+            tp.lo[b] = lo;
+            tp.cnt[b] = hi.max(lo) - lo + 1;
         }
+        tp
+    }
+
+    /// The weights of the stencil `tp` (from [`Self::range`]) of a point `x` with support
+    /// radius `r` on `set`, into `w` (`tp.len()` long): the cubic-spline shape of the
+    /// distance (none along an axis with one layer of cells), normalised over the open
+    /// points reached (`open`: 1 on open faces); a support reaching no open point falls
+    /// back to the nearest point (if open).
+    fn fill(
+        g: &Grid,
+        open: &[Vec<f64>; 3],
+        set: Option<usize>,
+        x: &Vector3<f64>,
+        r: f64,
+        tp: &mut Tp,
+        w: &mut [f64],
+    ) {
         let h = 0.5 * r;
+        let m = match set {
+            None => g.n,
+            Some(a) => g.fdims(a),
+        };
         let mut sum = 0.0;
-        for k2 in range[2].0..=range[2].1 {
-            for k1 in range[1].0..=range[1].1 {
-                for k0 in range[0].0..=range[0].1 {
-                    let f = [k0, k1, k2];
-                    if let Some(a) = set {
-                        if !self.gas.active(a, f) {
-                            continue;
+        let mut at = 0;
+        for k2 in 0..tp.cnt[2] {
+            for k1 in 0..tp.cnt[1] {
+                for k0 in 0..tp.cnt[0] {
+                    let f = [tp.lo[0] + k0, tp.lo[1] + k1, tp.lo[2] + k2];
+                    let is_open = match set {
+                        None => true,
+                        Some(a) => open[a][f[0] + m[0] * (f[1] + m[1] * f[2])] > 0.0,
+                    };
+                    let mut v = 0.0;
+                    if is_open {
+                        let p = g.point(set, f);
+                        let mut d2 = 0.0;
+                        for b in 0..3 {
+                            // A single layer across b: no distance along b (slab, 2D).
+                            if g.n[b] > 1 {
+                                d2 += (x[b] - p[b]).powi(2);
+                            }
                         }
+                        v = spline(d2.sqrt() / h);
                     }
-                    let p = g.point(set, f);
-                    let mut d2 = 0.0;
-                    for b in 0..3 {
-                        // A single layer across b: no distance along b (slab, 2D).
-                        if g.n[b] > 1 {
-                            d2 += (x[b] - p[b]).powi(2);
-                        }
-                    }
-                    let w = spline(d2.sqrt() / h);
-                    if w > 0.0 {
-                        let idx = match set {
-                            None => g.cell(f),
-                            Some(a) => g.face(a, f),
-                        };
-                        out.push((idx, w));
-                        sum += w;
-                    }
+                    w[at] = v;
+                    sum += v;
+                    at += 1;
                 }
             }
         }
         if sum > 0.0 {
-            out.iter_mut().for_each(|e| e.1 /= sum);
+            w.iter_mut().for_each(|v| *v /= sum);
             return;
         }
-        // Support smaller than the grid spacing: the nearest point of the set.
+        // Support reaching no open point: the nearest point of the set.
         let mut f = [0usize; 3];
         for b in 0..3 {
             let off = if set == Some(b) { 0.0 } else { 0.5 };
@@ -224,14 +360,13 @@ impl AirCoupling {
             let s = ((x[b] - g.lo[b]) / g.d[b] - off).round().max(0.0) as usize;
             f[b] = s.min(npts - 1);
         }
-        match set {
-            None => out.push((g.cell(f), 1.0)),
-            Some(a) => {
-                if self.gas.active(a, f) {
-                    out.push((g.face(a, f), 1.0));
-                }
-            }
-        }
+        let ok = match set {
+            None => true,
+            Some(a) => open[a][f[0] + m[0] * (f[1] + m[1] * f[2])] > 0.0,
+        };
+        tp.lo = f;
+        tp.cnt = if ok { [1, 1, 1] } else { [0, 0, 0] };
+        w[0] = 1.0;
     }
 
     fn radius(&self, input: &CouplingInput<'_>, rho: f64) -> f64 {
@@ -249,7 +384,12 @@ impl AirCoupling {
     }
 
     /// Start a gas interval at the input's time: transfer, gas step(s), frozen forces.
+    ///
+    /// Deterministic: the per-IP work (stencils, gathers, forces) runs in parallel but each
+    /// result is computed by one task from data it does not write; the sums onto the grid
+    /// run sequentially in particle order.
     fn exchange(&mut self, input: &CouplingInput<'_>) -> Result<(), String> {
+        let t_start = Instant::now();
         let p = input.particles;
         let n = p.len();
         let vs = input.m0 / self.drag.rho_p;
@@ -261,25 +401,85 @@ impl AirCoupling {
         }
         let g = self.gas.grid.clone();
         let vcell = g.cell_volume();
-        // Stencils of every particle: cells and three face sets.
-        // (Pure per particle: computed in parallel, same result for any thread count.)
-        let st: Vec<[Stencil; 4]> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let r = self.radius(input, p.rho[i].max(1e-300));
-                let mut s: [Stencil; 4] = Default::default();
-                for (k, set) in [None, Some(0), Some(1), Some(2)].into_iter().enumerate() {
-                    self.stencil(set, &p.x[i], r, &mut s[k]);
-                }
-                s
-            })
+        let mut tr = std::mem::take(&mut self.tr);
+        // Open-face masks.
+        for a in 0..3 {
+            let m = g.fdims(a);
+            let gas = &self.gas;
+            tr.open[a].clear();
+            tr.open[a].resize(g.faces(a), 0.0);
+            tr.open[a]
+                .par_chunks_mut(m[0] * m[1])
+                .enumerate()
+                .for_each(|(j2, pl)| {
+                    for j1 in 0..m[1] {
+                        for j0 in 0..m[0] {
+                            if gas.active(a, [j0, j1, j2]) {
+                                pl[j0 + m[0] * j1] = 1.0;
+                            }
+                        }
+                    }
+                });
+        }
+        // Stencils of every particle: cells and three face sets (pure per particle).
+        let radii: Vec<f64> = p
+            .rho
+            .iter()
+            .map(|&r| self.radius(input, r.max(1e-300)))
             .collect();
-        // Voidage.
-        self.solid.iter_mut().for_each(|v| *v = 0.0);
-        for s in &st {
-            for &(c, w) in &s[0] {
-                self.solid[c] += w * vs;
+        tr.tp.clear();
+        tr.tp.resize(n, Default::default());
+        tr.tp.par_iter_mut().enumerate().for_each(|(i, tp)| {
+            for (k, set) in [None, Some(0), Some(1), Some(2)].into_iter().enumerate() {
+                tp[k] = Self::range(&g, set, &p.x[i], radii[i]);
             }
+        });
+        let mut total = 0;
+        for tp in tr.tp.iter_mut() {
+            for t in tp.iter_mut() {
+                t.off = total;
+                total += t.len();
+            }
+        }
+        tr.w.clear();
+        tr.w.resize(total, 0.0);
+        {
+            // One slice of the weight buffer per IP (its four stencils are consecutive).
+            let mut slices: Vec<&mut [f64]> = Vec::with_capacity(n);
+            let mut rest: &mut [f64] = &mut tr.w;
+            for tp in &tr.tp {
+                let len: usize = tp.iter().map(Tp::len).sum();
+                let (a, b) = rest.split_at_mut(len);
+                slices.push(a);
+                rest = b;
+            }
+            let open = &tr.open;
+            tr.tp
+                .par_iter_mut()
+                .zip(slices.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (tp, w))| {
+                    let mut at = 0;
+                    for (k, set) in [None, Some(0), Some(1), Some(2)].into_iter().enumerate() {
+                        let len = tp[k].len();
+                        let wk = &mut w[at..at + len];
+                        Self::fill(&g, open, set, &p.x[i], radii[i], &mut tp[k], wk);
+                        at += len;
+                    }
+                });
+        }
+        let tw = &tr.w;
+        let tps = &tr.tp;
+        let wts = |i: usize, k: usize| {
+            let t = &tps[i][k];
+            &tw[t.off..t.off + t.len()]
+        };
+        // Voidage (sequential sum in particle order).
+        self.solid.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..n {
+            for_each_point(&tr.tp[i][0], wts(i, 0), g.n, |c, w| {
+                self.solid[c] += w * vs
+            });
         }
         for (ph, s) in self.gas.phi.iter_mut().zip(&self.solid) {
             let raw = 1.0 - s / vcell;
@@ -288,69 +488,133 @@ impl AirCoupling {
             }
             *ph = raw.max(self.min_voidage);
         }
-        // Drag coefficients and face fields.
+        // Drag coefficients (per IP, in parallel) and face fields (sequential sums).
+        let mut coef = std::mem::take(&mut tr.coef);
+        coef.clear();
+        coef.resize(n, 0.0);
+        {
+            let (gas, open, tp) = (&self.gas, &tr.open, &tr.tp);
+            let drag = &self.drag;
+            let floor = self.min_voidage;
+            coef.par_iter_mut().enumerate().for_each(|(i, c)| {
+                let mut phi_i = 0.0;
+                for_each_point(&tp[i][0], wts(i, 0), g.n, |k, w| phi_i += w * gas.phi[k]);
+                let mut ug = Vector3::zeros();
+                for a in 0..3 {
+                    let mut s = 0.0;
+                    for_each_point(&tp[i][a + 1], wts(i, a + 1), g.fdims(a), |f, w| {
+                        s += w * open[a][f] * gas.u[a][f]
+                    });
+                    ug[a] = s;
+                }
+                let slip = (ug - p.v[i]).norm();
+                *c = drag.coefficient(vs, phi_i.max(floor), slip);
+            });
+        }
         for a in 0..3 {
             self.gas.k[a].iter_mut().for_each(|v| *v = 0.0);
             self.gas.ku[a].iter_mut().for_each(|v| *v = 0.0);
             self.gas.js[a].iter_mut().for_each(|v| *v = 0.0);
         }
-        let mut coef = vec![0.0; n];
         for i in 0..n {
-            let phi_i: f64 = st[i][0].iter().map(|&(c, w)| w * self.gas.phi[c]).sum();
-            let mut ug = Vector3::zeros();
+            let ci = coef[i] / vcell;
             for a in 0..3 {
-                ug[a] = st[i][a + 1]
-                    .iter()
-                    .map(|&(f, w)| w * self.gas.u[a][f])
-                    .sum();
-            }
-            let slip = (ug - p.v[i]).norm();
-            coef[i] = self.drag.coefficient(vs, phi_i.max(self.min_voidage), slip);
-            for a in 0..3 {
-                for &(f, w) in &st[i][a + 1] {
-                    self.gas.k[a][f] += w * coef[i] / vcell;
-                    self.gas.ku[a][f] += w * coef[i] * p.v[i][a] / vcell;
-                    self.gas.js[a][f] += w * vs * p.v[i][a] / vcell;
-                }
+                let gas = &mut self.gas;
+                let (k, ku, js) = (&mut gas.k[a], &mut gas.ku[a], &mut gas.js[a]);
+                let open = &tr.open[a];
+                let (cu, jv) = (ci * p.v[i][a], vs * p.v[i][a] / vcell);
+                for_each_point(&tr.tp[i][a + 1], wts(i, a + 1), g.fdims(a), |f, w| {
+                    let w = w * open[f];
+                    k[f] += w * ci;
+                    ku[f] += w * cu;
+                    js[f] += w * jv;
+                });
             }
         }
-        // Interval length: a whole number of SPH steps, sub-cycling the gas if needed.
-        let mut dt_gas = self.gas.stable_dt();
+        // Interval length: a whole number K of SPH steps, as long as (1) the gas's own
+        // stable step (sub-cycling the gas within one SPH step if that is shorter), (2) the
+        // cap, (3) the voidage moves by at most `cfl` cells: the solid volume flux through a
+        // face over the interval is at most cfl cells of solid at the densest packing the
+        // gas equations allow (1 - min_voidage) -- for a packed bed moving at v this is
+        // about the bound v dt <= cfl cell; a dilute stream, whose IPs carry little solid,
+        // may move further in one interval, since the frozen fields it feeds (voidage,
+        // drag, flux) change in proportion to its solid fraction; (4) the frozen force is
+        // explicit for the grains: the interval is at most cfl times the shortest drag
+        // relaxation time m0 / C_i of an IP.
+        let dt_gas = self.gas.stable_dt();
+        let gas_rate_bound = dt_gas < self.gas.dt_max;
+        let s_max = 1.0 - self.min_voidage;
+        let mut flux_rate = 0.0f64;
+        for a in 0..3 {
+            if g.n[a] > 1 {
+                let jm = self.gas.js[a].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                flux_rate = flux_rate.max(jm / (g.d[a] * s_max));
+            }
+        }
+        let dt_flux = if flux_rate > 0.0 {
+            self.gas.cfl / flux_rate
+        } else {
+            f64::INFINITY
+        };
+        let c_max = coef.iter().copied().fold(0.0, f64::max);
+        let dt_relax = if c_max > 0.0 {
+            self.gas.cfl * input.m0 / c_max
+        } else {
+            f64::INFINITY
+        };
         let vmax = p.v.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        if vmax > 0.0 {
-            let dmin = (0..3)
-                .filter(|&b| g.n[b] > 1)
-                .map(|b| g.d[b])
-                .fold(f64::INFINITY, f64::min);
-            dt_gas = dt_gas.min(self.gas.cfl * dmin / vmax);
+        self.stats.max_ip_speed = self.stats.max_ip_speed.max(vmax);
+        let dt_int = dt_gas.min(dt_flux).min(dt_relax);
+        let kk = (dt_int / input.dt).floor().max(1.0);
+        if input.dt > dt_int {
+            self.stats.bound_sph_step += 1;
+        } else if dt_int == dt_relax {
+            self.stats.bound_drag_relaxation += 1;
+        } else if dt_int == dt_flux {
+            self.stats.bound_solid_flux += 1;
+        } else if gas_rate_bound {
+            self.stats.bound_gas += 1;
+        } else {
+            self.stats.bound_dt_max += 1;
         }
-        let kk = (dt_gas / input.dt).floor().max(1.0);
         let interval = kk * input.dt;
         let subs = (interval / dt_gas).ceil().max(1.0) as usize;
         let h = interval / subs as f64;
+        self.stats.wall_transfer_s += t_start.elapsed().as_secs_f64();
         // Gas steps; forces averaged over the sub-steps.
-        let mut fd = vec![Vector3::<f64>::zeros(); n];
-        let mut fp = vec![Vector3::<f64>::zeros(); n];
+        tr.fd.clear();
+        tr.fd.resize(n, Vector3::zeros());
+        tr.fp.clear();
+        tr.fp.resize(n, Vector3::zeros());
         let mut gas_imp = Vector3::<f64>::zeros();
         for _ in 0..subs {
+            let t_step = Instant::now();
             let rep = self.gas.step(h).map_err(|e| e.to_string())?;
+            self.stats.wall_gas_step_s += t_step.elapsed().as_secs_f64();
+            self.stats.wall_pressure_s += self.gas.last_solve_wall_s();
             self.stats.gas_steps += 1;
             self.stats.cg_iterations += rep.iterations as u64;
             self.stats.max_residual = self.stats.max_residual.max(rep.relative_residual);
-            let this = &*self;
-            fd.par_iter_mut()
-                .zip(fp.par_iter_mut())
+            let gas = &self.gas;
+            let (tp, open) = (&tr.tp, &tr.open);
+            let coef = &coef;
+            let inv = 1.0 / subs as f64;
+            tr.fd
+                .par_iter_mut()
+                .zip(tr.fp.par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (fdi, fpi))| {
                     for a in 0..3 {
+                        let (u, gp, op) = (&gas.u[a], gas.face_grad_p(a), &open[a]);
                         let mut fsum = 0.0;
                         let mut psum = 0.0;
-                        for &(f, w) in &st[i][a + 1] {
-                            fsum += w * coef[i] * (this.gas.u[a][f] - p.v[i][a]);
-                            psum += w * this.gas_grad(a, f);
-                        }
-                        fdi[a] += fsum / subs as f64;
-                        fpi[a] += -vs * psum / subs as f64;
+                        for_each_point(&tp[i][a + 1], wts(i, a + 1), g.fdims(a), |f, w| {
+                            let w = w * op[f];
+                            fsum += w * coef[i] * (u[f] - p.v[i][a]);
+                            psum += w * gp[f];
+                        });
+                        fdi[a] += fsum * inv;
+                        fpi[a] += -vs * psum * inv;
                     }
                 });
             // What the gas felt, summed over its faces (a separate path from the particles).
@@ -364,6 +628,7 @@ impl AirCoupling {
                 gas_imp[a] += s * h;
             }
         }
+        let t_end = Instant::now();
         for a in 0..3 {
             self.stats.drag_impulse_on_gas[a] += gas_imp[a];
         }
@@ -391,22 +656,109 @@ impl AirCoupling {
         self.delivered.resize(max_id, 0.0);
         for i in 0..n {
             let id = p.id[i] as usize;
-            self.f_drag[id] = fd[i];
-            self.f_press[id] = fp[i];
+            self.f_drag[id] = tr.fd[i];
+            self.f_press[id] = tr.fp[i];
             self.has_force[id] = true;
         }
+        tr.coef = coef;
+        self.tr = tr;
         self.t_a = input.time;
         self.t_b = input.time + interval;
         self.started = true;
         self.stats.intervals += 1;
+        self.stats.wall_transfer_s += t_end.elapsed().as_secs_f64();
         Ok(())
     }
 
-    fn gas_grad(&self, a: usize, f: usize) -> f64 {
-        // Face index back to (i, j, k) of component a.
-        let m = self.gas.grid.fdims(a);
-        let c = [f % m[0], (f / m[0]) % m[1], f / (m[0] * m[1])];
-        self.gas.grad_p(a, c)
+    /// The coupling's whole state (see [`AirState`]).
+    pub fn state(&self) -> AirState {
+        let gas = &self.gas;
+        let blocked = |a: usize| -> Vec<usize> {
+            gas.blocked[a]
+                .iter()
+                .enumerate()
+                .filter_map(|(i, &b)| b.then_some(i))
+                .collect()
+        };
+        AirState {
+            cells: gas.grid.n,
+            u: gas.u.clone(),
+            p: gas.p.clone(),
+            phi: gas.phi.clone(),
+            k: gas.k.clone(),
+            ku: gas.ku.clone(),
+            js: gas.js.clone(),
+            blocked: [blocked(0), blocked(1), blocked(2)],
+            last_solve: gas.last_solve,
+            solves: gas.solves,
+            iterations: gas.iterations,
+            t_a: self.t_a,
+            t_b: self.t_b,
+            started: self.started,
+            f_drag: self.f_drag.clone(),
+            f_press: self.f_press.clone(),
+            has_force: self.has_force.clone(),
+            delivered: self.delivered.clone(),
+            walls_key: self.walls_key.clone(),
+            stats: self.stats.clone(),
+            solid: self.solid.clone(),
+        }
+    }
+
+    /// Restore a state saved by [`AirCoupling::state`] from a coupling of the same scene
+    /// (same grid; checked, with every array's length).
+    pub fn restore(&mut self, s: AirState) -> Result<(), AirError> {
+        let g = self.gas.grid.clone();
+        let bad = |what: &str| AirError::Config {
+            key: "checkpoint.air".into(),
+            msg: format!("{what} does not match the scene's air grid"),
+        };
+        if s.cells != g.n || s.p.len() != g.cells() || s.phi.len() != g.cells() {
+            return Err(bad("the cell count"));
+        }
+        if s.solid.len() != g.cells() {
+            return Err(bad("the solid field"));
+        }
+        for a in 0..3 {
+            let nf = g.faces(a);
+            if s.u[a].len() != nf || s.k[a].len() != nf || s.ku[a].len() != nf {
+                return Err(bad("a face field"));
+            }
+            if s.js[a].len() != nf || s.blocked[a].iter().any(|&i| i >= nf) {
+                return Err(bad("a face field"));
+            }
+        }
+        let ids = s.has_force.len();
+        if s.f_drag.len() != ids || s.f_press.len() != ids || s.delivered.len() != ids {
+            return Err(bad("the per-IP force arrays"));
+        }
+        let gas = &mut self.gas;
+        gas.u = s.u;
+        gas.p = s.p;
+        gas.phi = s.phi;
+        gas.k = s.k;
+        gas.ku = s.ku;
+        gas.js = s.js;
+        for a in 0..3 {
+            gas.blocked[a].iter_mut().for_each(|b| *b = false);
+            for &i in &s.blocked[a] {
+                gas.blocked[a][i] = true;
+            }
+        }
+        gas.last_solve = s.last_solve;
+        gas.solves = s.solves;
+        gas.iterations = s.iterations;
+        self.t_a = s.t_a;
+        self.t_b = s.t_b;
+        self.started = s.started;
+        self.f_drag = s.f_drag;
+        self.f_press = s.f_press;
+        self.has_force = s.has_force;
+        self.delivered = s.delivered;
+        self.walls_key = s.walls_key;
+        self.stats = s.stats;
+        self.solid = s.solid;
+        Ok(())
     }
 
     /// The frozen (drag, pressure) force of particle `id` in the current interval, N.
@@ -459,6 +811,10 @@ impl Coupling for AirCoupling {
         self.stats.sph_steps += 1;
         self.stats.wall_s += t0.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    fn save_state(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(self.state()).ok()
     }
 
     fn report(&self) -> serde_json::Value {

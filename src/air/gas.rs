@@ -129,6 +129,8 @@ pub struct Gas {
     pub solves: u64,
     /// Total CG iterations.
     pub iterations: u64,
+    /// Wall time of the last pressure solve (factor and CG), s.
+    last_solve_wall_s: f64,
     /// Work arrays of a step, kept between steps (no allocation per step).
     scratch: Scratch,
 }
@@ -221,6 +223,7 @@ impl Gas {
             last_solve: SolveReport::default(),
             solves: 0,
             iterations: 0,
+            last_solve_wall_s: 0.0,
             scratch: Scratch::default(),
             grid,
         };
@@ -570,6 +573,7 @@ impl Gas {
                     }
                 });
         }
+        let t_solve = std::time::Instant::now();
         let singular = (0..6).all(|f| self.faces.get(f / 2, f % 2 == 1).fixed_normal());
         let mut op = Poisson {
             g: &g,
@@ -589,6 +593,7 @@ impl Gas {
             self.max_iterations,
             &mut sc.ws,
         );
+        self.last_solve_wall_s = t_solve.elapsed().as_secs_f64();
         self.solves += 1;
         self.iterations += rep.iterations as u64;
         self.last_solve = rep;
@@ -632,6 +637,11 @@ impl Gas {
         self.scratch = sc;
         self.apply_normal_bc();
         Ok(rep)
+    }
+
+    /// Wall time of the last pressure solve (factor and CG), s.
+    pub fn last_solve_wall_s(&self) -> f64 {
+        self.last_solve_wall_s
     }
 
     /// The pressure gradient on the faces of component `a` after the last step (the
@@ -832,31 +842,32 @@ impl SpdOperator for Poisson<'_> {
         let mic = &self.mic[..n];
         let [l0, l1, l2] = &*self.lmul;
         let (l0, l1, l2) = (&l0[..n], &l1[..n], &l2[..n]);
-        // Forward: L q = r.
+        // Forward: L q = r. (The term of the previous cell comes last: it is the only one
+        // on the sweep's dependency chain.)
         for ci in 0..n {
             let mut t = r[ci];
-            if ci >= st[0] {
-                t -= l0[ci - st[0]] * z[ci - st[0]];
+            if ci >= st[2] {
+                t -= l2[ci - st[2]] * z[ci - st[2]];
             }
             if ci >= st[1] {
                 t -= l1[ci - st[1]] * z[ci - st[1]];
             }
-            if ci >= st[2] {
-                t -= l2[ci - st[2]] * z[ci - st[2]];
+            if ci >= st[0] {
+                t -= l0[ci - st[0]] * z[ci - st[0]];
             }
             z[ci] = t * mic[ci];
         }
         // Backward: L^T z = q.
         for ci in (0..n).rev() {
             let mut t = z[ci];
-            if ci + st[0] < n {
-                t -= l0[ci] * z[ci + st[0]];
+            if ci + st[2] < n {
+                t -= l2[ci] * z[ci + st[2]];
             }
             if ci + st[1] < n {
                 t -= l1[ci] * z[ci + st[1]];
             }
-            if ci + st[2] < n {
-                t -= l2[ci] * z[ci + st[2]];
+            if ci + st[0] < n {
+                t -= l0[ci] * z[ci + st[0]];
             }
             z[ci] = t * mic[ci];
         }

@@ -18,7 +18,7 @@ pub mod gas;
 pub mod pcg;
 
 pub use config::{AirConfig, FaceBc, Faces, VoidageFunction};
-pub use coupling::{AirCoupling, AirStats};
+pub use coupling::{AirCoupling, AirState, AirStats};
 pub use drag::DragLaw;
 pub use gas::{Gas, Grid};
 pub use pcg::SolveReport;

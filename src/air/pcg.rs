@@ -31,7 +31,7 @@ pub trait SpdOperator {
 }
 
 /// What a solve did.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct SolveReport {
     /// Iterations taken.
     pub iterations: usize,

@@ -551,6 +551,10 @@ struct RunState {
     /// the final stage's mean plate force, for the pile's mass balance.
     #[serde(default)]
     plate_impulse: (f64, f64),
+    /// The air coupling's state at the checkpoint (`air::AirState`; None without air, and
+    /// in memory between checkpoints).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    air: Option<Value>,
 }
 
 fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -> FrameData {
@@ -872,18 +876,27 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 mass_initial,
                 particle_steps: 0.0,
                 plate_impulse: (0.0, 0.0),
+                air: None,
             };
             (s, rs)
         }
     };
 
-    // Air (only when the scene asks): the gas starts at rest, also on a resumed run.
-    if let Some(c) =
+    // Air (only when the scene asks): the gas starts at rest, or from the checkpoint's state.
+    if let Some(mut c) =
         crate::air::AirCoupling::for_scene(&scene).map_err(|e| RunError::Unsupported {
             key: "air".into(),
             msg: e.to_string(),
         })?
     {
+        if let Some(v) = rs.air.take() {
+            let bad = |msg: String| RunError::Checkpoint {
+                path: ck_path.clone(),
+                msg,
+            };
+            let st = serde_json::from_value(v).map_err(|e| bad(format!("air state: {e}")))?;
+            c.restore(st).map_err(|e| bad(e.to_string()))?;
+        }
         solver.set_coupling(Box::new(c));
     }
     let base = if rs.segment == 0 {
@@ -1022,8 +1035,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             }
             if t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts) {
                 rs.solver = solver.checkpoint();
+                rs.air = solver.coupling().and_then(|c| c.save_state());
                 rs.wall_time_before += wall_start.elapsed().as_secs_f64();
                 write_json(&ck_path, &rs)?;
+                rs.air = None;
                 rs.wall_time_before -= wall_start.elapsed().as_secs_f64();
                 if let Some(c) = scene.output.checkpoint_interval {
                     while rs.next_checkpoint <= t + 1e-12 {

@@ -50,6 +50,11 @@ pub trait Coupling: Send {
     ) -> Result<(), String>;
     /// A JSON report of the coupling (cost, balance, solver statistics) for summaries.
     fn report(&self) -> serde_json::Value;
+    /// The coupling's whole state for a checkpoint (None: nothing to save; the runner
+    /// restores it into the coupling it builds on resume).
+    fn save_state(&self) -> Option<serde_json::Value> {
+        None
+    }
 }
 
 /// An ODE system with a frozen extra acceleration added to every evaluation.
