@@ -450,3 +450,63 @@ fn shipped_air_scenes_run() {
         let _ = std::fs::remove_dir_all(&out);
     }
 }
+
+/// The gas state is part of the run checkpoint: the air preview stopped during the
+/// discharge (inside a gas interval, with forces frozen and pending) and resumed ends in
+/// exactly the state of the uninterrupted run, bitwise: particles, gas velocities,
+/// pressure, voidage, drag fields, frozen forces and the accounting (wall times excepted).
+#[test]
+fn resumed_air_run_equals_uninterrupted() {
+    use grainsph::scene::run::{run, RunOptions};
+    use serde_json::Value;
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("grainsph-air-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = |out: &std::path::Path| RunOptions {
+        scene: Some(root.join("examples/hopper-air-preview.toml")),
+        law: Some(root.join("calibration/handwritten-glass.json")),
+        out: out.to_path_buf(),
+        overrides: vec![
+            "stages.settle.duration=\"2 ms\"".into(),
+            "stages.discharge.duration=\"3 ms\"".into(),
+        ],
+        quiet: true,
+        no_figures: true,
+        ..Default::default()
+    };
+    let ck = |d: &std::path::Path| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("checkpoint.json")).unwrap()).unwrap()
+    };
+    let a = dir.join("a");
+    run(&opts(&a)).unwrap();
+    let b = dir.join("b");
+    let mut o = opts(&b);
+    o.stop_at = Some(0.0035);
+    run(&o).unwrap();
+    // The stop falls inside a running gas interval (the case that needs the saved state).
+    let stop = ck(&b);
+    let t = stop["solver"]["time"].as_f64().unwrap();
+    let air = &stop["air"];
+    assert!(air["started"].as_bool().unwrap(), "{t}");
+    assert!(air["t_a"].as_f64().unwrap() < t && t < air["t_b"].as_f64().unwrap());
+    run(&RunOptions {
+        scene: None,
+        law: None,
+        out: b.clone(),
+        resume: true,
+        quiet: true,
+        no_figures: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let strip = |mut v: Value| -> Value {
+        let s = v["stats"].as_object_mut().unwrap();
+        s.retain(|k, _| !k.starts_with("wall_"));
+        v
+    };
+    let (ca, cb) = (ck(&a), ck(&b));
+    assert_eq!(ca["solver"]["state"], cb["solver"]["state"]);
+    assert!(ca["air"]["stats"]["intervals"].as_u64().unwrap() >= 3);
+    assert_eq!(strip(ca["air"].clone()), strip(cb["air"].clone()));
+    let _ = std::fs::remove_dir_all(&dir);
+}

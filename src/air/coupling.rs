@@ -477,9 +477,7 @@ impl AirCoupling {
         // Voidage (sequential sum in particle order).
         self.solid.iter_mut().for_each(|v| *v = 0.0);
         for i in 0..n {
-            for_each_point(&tr.tp[i][0], wts(i, 0), g.n, |c, w| {
-                self.solid[c] += w * vs
-            });
+            for_each_point(&tr.tp[i][0], wts(i, 0), g.n, |c, w| self.solid[c] += w * vs);
         }
         for (ph, s) in self.gas.phi.iter_mut().zip(&self.solid) {
             let raw = 1.0 - s / vcell;

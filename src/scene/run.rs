@@ -1156,6 +1156,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     // A final checkpoint: `--resume` of a finished run is a no-op, and tests compare states.
     rs.solver = solver.checkpoint();
     let mut saved = rs.clone();
+    saved.air = solver.coupling().and_then(|c| c.save_state());
     saved.wall_time_before = wall;
     write_json(&ck_path, &saved)?;
     if stopped_early {
