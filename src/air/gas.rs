@@ -62,6 +62,21 @@ impl Grid {
         m[a] += 1;
         m
     }
+    /// The faces of component `a` in grid plane `k` along axis a (index triples), without
+    /// visiting the other planes.
+    pub fn plane_faces(&self, a: usize, k: usize) -> impl Iterator<Item = [usize; 3]> {
+        let m = self.fdims(a);
+        let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+        (0..m[c]).flat_map(move |jc| {
+            (0..m[b]).map(move |jb| {
+                let mut f = [0; 3];
+                f[a] = k;
+                f[b] = jb;
+                f[c] = jc;
+                f
+            })
+        })
+    }
     /// Index of face (i, j, k) of component `a` (face i along a lies at lo + i d).
     #[inline]
     pub fn face(&self, a: usize, f: [usize; 3]) -> usize {
@@ -262,18 +277,9 @@ impl Gas {
             if k == 0 || k >= g.n[a] {
                 continue;
             }
-            let m = g.fdims(a);
-            for j2 in 0..m[2] {
-                for j1 in 0..m[1] {
-                    for j0 in 0..m[0] {
-                        let f = [j0, j1, j2];
-                        if f[a] != k {
-                            continue;
-                        }
-                        if w.covers(&g.point(Some(a), f)) {
-                            self.blocked[a][g.face(a, f)] = true;
-                        }
-                    }
+            for f in g.plane_faces(a, k) {
+                if w.covers(&g.point(Some(a), f)) {
+                    self.blocked[a][g.face(a, f)] = true;
                 }
             }
         }
@@ -474,18 +480,10 @@ impl Gas {
                     continue;
                 }
                 let (kb, ki) = if hi { (g.n[a], g.n[a] - 1) } else { (0, 1) };
-                for j2 in 0..m[2] {
-                    for j1 in 0..m[1] {
-                        for j0 in 0..m[0] {
-                            let f = [j0, j1, j2];
-                            if f[a] != kb {
-                                continue;
-                            }
-                            let mut fi = f;
-                            fi[a] = ki;
-                            sc.ut[a][g.face(a, f)] = sc.ut[a][g.face(a, fi)];
-                        }
-                    }
+                for f in g.plane_faces(a, kb) {
+                    let mut fi = f;
+                    fi[a] = ki;
+                    sc.ut[a][g.face(a, f)] = sc.ut[a][g.face(a, fi)];
                 }
             }
         }

@@ -45,9 +45,15 @@ pub enum CapAction {
 /// p and q = sqrt(3/2 s:s) of a stress (the full 3x3 deviator: exact for a symmetric stress).
 #[inline]
 pub fn invariants(s: &Matrix3<f64>) -> (f64, f64) {
-    let p = s.trace() / 3.0;
-    let dev = s - Matrix3::identity() * p;
+    let (p, dev) = mean_and_deviator(s);
     (p, (1.5 * dev.norm_squared()).sqrt())
+}
+
+/// p = tr(s)/3 and the deviator s - p I.
+#[inline]
+fn mean_and_deviator(s: &Matrix3<f64>) -> (f64, Matrix3<f64>) {
+    let p = s.trace() / 3.0;
+    (p, s - Matrix3::identity() * p)
 }
 
 impl DruckerPrager {
@@ -66,8 +72,7 @@ impl DruckerPrager {
     /// one squared norm (no square root, no eigen-decomposition).
     #[inline]
     pub fn apply(&self, s: &Matrix3<f64>) -> (Matrix3<f64>, CapAction) {
-        let p = s.trace() / 3.0;
-        let dev = s - Matrix3::identity() * p;
+        let (p, dev) = mean_and_deviator(s);
         let q2 = 1.5 * dev.norm_squared();
         let mp = self.m * p;
         if p >= 0.0 && q2 <= mp * mp {
@@ -93,11 +98,6 @@ pub fn friction_angle_deg(m: f64, b: f64) -> f64 {
     let r = m / k;
     let s = r / (2.0 + r * (1.0 - 2.0 * b) / 3.0);
     s.clamp(-1.0, 1.0).asin().to_degrees()
-}
-
-/// The triaxial-compression match: sin(phi) = 3M/(6 + M).
-pub fn friction_angle_triaxial_deg(m: f64) -> f64 {
-    friction_angle_deg(m, 0.0)
 }
 
 /// How M was obtained from the calibration samples (written into the law file).
