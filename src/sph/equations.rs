@@ -892,6 +892,9 @@ fn phase1_impl<const D: u8>(
     [ka as u32, ko as u32]
 }
 
+/// How many list entries ahead the gather prefetches.
+const PREFETCH: usize = 8;
+
 /// SIMD width of the staged pair pass (8 doubles: one AVX-512 register).
 const LANES: usize = 8;
 
@@ -975,7 +978,20 @@ fn sums_impl(ctx: &Ctx, act: &[[u32; 2]], pairs: &[[f64; 4]], ai: &Nb) -> Sums {
     let mut mm = [0.0f64; 6];
     let mut cnt = 0u32;
     let (xi, vi) = (ai.xv(), ai.vv());
-    for &[j, p] in act {
+    for (k, &[j, p]) in act.iter().enumerate() {
+        // The pair-buffer reads of pairs owned by the neighbour are the gather's latency:
+        // request them a few entries ahead.
+        #[cfg(target_arch = "x86_64")]
+        if let Some(&[jn, pn]) = act.get(k + PREFETCH) {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            // SAFETY: prefetch is a hint; the addresses are in bounds of live slices.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(
+                    pairs.as_ptr().add((pn & !NOT_OWNER) as usize) as *const i8
+                );
+                _mm_prefetch::<_MM_HINT_T0>(ctx.nb.as_ptr().add(jn as usize) as *const i8);
+            }
+        }
         let b = &ctx.nb[j as usize];
         let q = &pairs[(p & !NOT_OWNER) as usize];
         // +1 for the owner, -1 for the neighbour's pair (exact: a sign flip), branch-free
