@@ -137,3 +137,30 @@ fn opening_an_ungated_part_is_rejected() {
         "{err}"
     );
 }
+
+/// A fill's `initial_state` takes the listed values only, and `geostatic` (which balances the
+/// weight of the layers above along z) refuses a gravity that is not along -z, naming the key.
+#[test]
+fn fill_initial_state_is_checked() {
+    let text = hopper_text().replace(
+        "initial_state = \"geostatic\"",
+        "initial_state = \"settled\"",
+    );
+    let err = load_text(&text).unwrap_err().to_string();
+    assert!(
+        err.contains("settled") && err.contains("geostatic") && err.contains("unstrained"),
+        "{err}"
+    );
+    assert!(hopper_text().contains("initial_state = \"geostatic\""));
+    let text = hopper_text().replace(
+        "depth_boundary = \"walls\"",
+        "depth_boundary = \"walls\"\ngravity = [9.81, 0.0, 0.0]",
+    );
+    match load_text(&text) {
+        Err(SceneError::Invalid { key, msg, .. }) => {
+            assert_eq!(key, "sources.bed.initial_state");
+            assert!(msg.contains("-z"), "{msg}");
+        }
+        other => panic!("expected an invalid-scene error, got {other:?}"),
+    }
+}

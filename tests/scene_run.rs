@@ -322,3 +322,82 @@ t_end = "0.25 s"
     assert!(f(&mb["rel_error_mean"]).abs() < 0.03, "{mb}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Bottom-row mean sigma_zz and the largest IP speed of every frame after t = 0 of a run's
+/// HDF5 series.
+fn bottom_stress_and_speed(h5: &Path) -> Vec<(f64, f64)> {
+    let f = hdf5::File::open(h5).unwrap();
+    let frames = f.group("frames").unwrap();
+    let mut names = frames.member_names().unwrap();
+    names.sort();
+    let mut out = vec![];
+    for n in names.iter().skip(1) {
+        let g = frames.group(n).unwrap();
+        let x: Vec<f64> = g.dataset("positions").unwrap().read_raw().unwrap();
+        let v: Vec<f64> = g.dataset("velocities").unwrap().read_raw().unwrap();
+        let s: Vec<f64> = g.dataset("stress").unwrap().read_raw().unwrap();
+        let zmin = x.chunks(3).map(|p| p[2]).fold(f64::INFINITY, f64::min);
+        let row: Vec<usize> = (0..x.len() / 3)
+            .filter(|&i| x[3 * i + 2] < zmin + 1e-4)
+            .collect();
+        let szz = row.iter().map(|&i| s[6 * i + 2]).sum::<f64>() / row.len() as f64;
+        let vmax = v
+            .chunks(3)
+            .map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt())
+            .fold(0.0, f64::max);
+        out.push((szz, vmax));
+    }
+    out
+}
+
+/// A geostatic fill (`initial_state = "geostatic"`) starts at rest in the law's own state: a
+/// closed 2D bed of 10 layers (20 x 10 mm, 200 IPs, the same IPs and mass as the lattice
+/// fill) carries its weight at the floor from the first output on, sigma_zz of the bottom
+/// row = g m0 (10 - 1/2) / dx within 5 % (the SPH floor row: the static column test's 2.3 %
+/// holds away from the ends) at every frame of 20 ms without damping, and moves at least 3x
+/// slower than the unstrained lattice fill, which must first strain under its weight and
+/// rings (its floor stress swings by about +-12 % over the same frames).
+#[test]
+fn a_geostatic_fill_starts_at_rest_carrying_its_weight() {
+    let dir = tmp("geostatic");
+    let rest = SLIT.replace(
+        "[[stages]]\nname = \"discharge\"\nopen = [\"slit\"]\nduration = \"60 ms\"",
+        "[[stages]]\nname = \"rest\"\nduration = \"20 ms\"",
+    );
+    let geo = rest.replace(
+        "packing = 0.6",
+        "packing = 0.6\ninitial_state = \"geostatic\"",
+    );
+    assert_ne!(geo, rest);
+    let mut res = vec![];
+    for (name, text) in [("unstrained", &rest), ("geostatic", &geo)] {
+        let d = dir.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        let sc = scene_file(&d, text);
+        let s = run(&opts(&sc, &d.join("out"), &[])).unwrap();
+        assert_eq!(f(&s["particles"]), 200.0);
+        // Same IPs of the same m0 (kg per metre of depth in 2D) in both states.
+        let m = f(&s["mass_kg"]["initial"]);
+        assert!((m - 200.0 * 0.6 * 2500.0 * 1e-6).abs() < 1e-12, "mass {m}");
+        res.push(bottom_stress_and_speed(&d.join("out/slit.h5")));
+    }
+    // 2D: m0 per metre of depth = packing rho_p dx dz, dx = dz = 1 mm.
+    let m0 = 0.6 * 2500.0 * 1e-3 * 1e-3;
+    let weight = 9.81 * m0 * 9.5 / 1e-3;
+    let (u, g) = (&res[0], &res[1]);
+    assert!(g.len() >= 4, "frames: {}", g.len());
+    for (k, &(szz, _)) in g.iter().enumerate() {
+        assert!(
+            (szz / weight - 1.0).abs() < 0.05,
+            "frame {k}: floor stress {szz} Pa against the weight {weight} Pa"
+        );
+    }
+    let vmax = |r: &[(f64, f64)]| r.iter().map(|p| p.1).fold(0.0, f64::max);
+    assert!(
+        vmax(u) > 3.0 * vmax(g),
+        "unstrained {} m/s, geostatic {} m/s",
+        vmax(u),
+        vmax(g)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

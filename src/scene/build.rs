@@ -60,6 +60,79 @@ pub fn lattice_fill(min: [f64; 3], max: [f64; 3], h0: f64, two_d: bool) -> Latti
     }
 }
 
+/// One horizontal layer of a geostatic fill.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeostaticLayer {
+    /// Height of the layer's centre, m.
+    pub z: f64,
+    /// Bulk density, kg/m^3.
+    pub rho: f64,
+    /// Vertical Almansi strain (tension positive, as the solver stores it) of a uniaxial
+    /// compression from rho_0: stretch lambda = rho_0 / rho, E_zz = (1 - lambda^-2) / 2.
+    pub e_zz: f64,
+    /// Vertical stress the layer carries, Pa (compression positive).
+    pub sigma_zz: f64,
+}
+
+/// The vertical Almansi strain of a uniaxial compression from `rho_0` to `rho`.
+pub fn uniaxial_almansi(rho: f64, rho_0: f64) -> f64 {
+    0.5 * (1.0 - (rho / rho_0).powi(2))
+}
+
+/// Layers of a column at rest under gravity `g` (m/s^2, > 0), listed bottom first: `n`
+/// layers, each of mass `mass_per_area` (kg/m^2), the lowest one resting on `z_bottom`.
+/// Layer k from the top carries sigma_k = g mass_per_area (k + 1/2) at its centre;
+/// `sigma_zz(rho)` is the material's vertical stress under uniaxial compression from rho_0 to
+/// rho (increasing on (rho_0, rho_hi]), solved for rho_k by bisection to round-off; the
+/// layer's thickness is mass_per_area / rho_k. `Err(sigma)` if a layer's stress exceeds
+/// `sigma_zz(rho_hi)`.
+pub fn geostatic_layers(
+    z_bottom: f64,
+    n: usize,
+    mass_per_area: f64,
+    g: f64,
+    rho_0: f64,
+    rho_hi: f64,
+    sigma_zz: impl Fn(f64) -> f64,
+) -> Result<Vec<GeostaticLayer>, f64> {
+    let top = sigma_zz(rho_hi);
+    let mut from_top = Vec::with_capacity(n);
+    for k in 0..n {
+        let sigma = g * mass_per_area * (k as f64 + 0.5);
+        if sigma > top {
+            return Err(sigma);
+        }
+        let (mut lo, mut hi) = (rho_0, rho_hi);
+        // Bisection to adjacent floats: robust to a stress curve with kinks (the yield cap).
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if sigma_zz(mid) < sigma {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let rho = hi;
+        from_top.push(GeostaticLayer {
+            z: 0.0,
+            rho,
+            e_zz: uniaxial_almansi(rho, rho_0),
+            sigma_zz: sigma,
+        });
+    }
+    let mut z = z_bottom;
+    let mut out: Vec<GeostaticLayer> = from_top.into_iter().rev().collect();
+    for l in &mut out {
+        let t = mass_per_area / l.rho;
+        l.z = z + 0.5 * t;
+        z += t;
+    }
+    Ok(out)
+}
+
 /// A pour: IPs of mass `m0` enter through a horizontal circular exit (a segment of the x axis
 /// in 2D, a strip across the depth in a slab) moving down at `speed`, at `mass_rate`, between
 /// `start` and `stop`. Positions are uniform over the exit, drawn from a seeded ChaCha stream;
@@ -166,6 +239,35 @@ mod tests {
         // Mass of the lattice equals the bed's bulk mass exactly (spacing fills the box).
         let bed = 0.6 * 2500.0 * 0.100 * 0.005 * 0.0833;
         assert!((m0 * 9000.0 / bed - 1.0).abs() < 1e-12);
+    }
+
+    /// A linear material sigma = K (rho/rho_0 - 1) has the closed-form layer densities
+    /// rho_k = rho_0 (1 + sigma_k / K); the bisection recovers them to round-off, the layers
+    /// stack without gaps from the bottom, the lowest one carries the column's weight less
+    /// half a layer, and a column too heavy for rho_hi is refused.
+    #[test]
+    fn geostatic_layers_match_a_linear_material() {
+        let (rho0, k, g, mpa, n) = (1000.0, 5.0e4, 9.81, 2.0, 40);
+        let sig = |r: f64| k * (r / rho0 - 1.0);
+        let ls = geostatic_layers(0.1, n, mpa, g, rho0, 2.0 * rho0, sig).unwrap();
+        assert_eq!(ls.len(), n);
+        let mut z = 0.1;
+        for (i, l) in ls.iter().enumerate() {
+            let from_top = (n - 1 - i) as f64;
+            let s = g * mpa * (from_top + 0.5);
+            assert!((l.sigma_zz - s).abs() < 1e-9 * s);
+            let exact = rho0 * (1.0 + s / k);
+            assert!((l.rho / exact - 1.0).abs() < 1e-14, "{} vs {exact}", l.rho);
+            let t = mpa / l.rho;
+            assert!((l.z - (z + 0.5 * t)).abs() < 1e-15);
+            z += t;
+            // Uniaxial compression: lambda = rho_0/rho, E_zz = (1 - lambda^-2)/2 < 0.
+            let lam = rho0 / l.rho;
+            assert!((l.e_zz - 0.5 * (1.0 - 1.0 / (lam * lam))).abs() < 1e-15);
+        }
+        let bottom = ls[0].sigma_zz;
+        assert!((bottom - g * mpa * (n as f64 - 0.5)).abs() < 1e-9 * bottom);
+        assert!(geostatic_layers(0.0, n, mpa, g, rho0, 1.001 * rho0, sig).is_err());
     }
 
     /// The pour delivers mass_rate * duration (to one IP), its positions are uniform over the

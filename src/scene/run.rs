@@ -2,11 +2,11 @@
 //! loaded scene, runs its stages with a progress bar, writes the HDF5 + XDMF series, snapshots,
 //! checkpoints, the measurements and `summary.json`. Layout of the outputs: `docs/scenes.md`.
 
-use super::build::{lattice_fill, ExitShape, Pour};
+use super::build::{geostatic_layers, lattice_fill, uniaxial_almansi, ExitShape, Pour};
 use super::schema::*;
 use super::{LoadedScene, SceneError};
 use crate::law::file::{sha256_file, sha256_hex, LawFileError};
-use crate::law::{ConstitutiveLaw, LawFile, YuuUmekage};
+use crate::law::{ClampCounts, ConstitutiveLaw, LawFile, YuuUmekage};
 use crate::measure::{self, MeasureError};
 use crate::output::particles::{Frame, SeriesWriter};
 use crate::output::OutputError;
@@ -142,11 +142,17 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     let two_d = s.domain.dimension == Dimensionality::TwoD;
     let dim = if two_d { Dim::Two } else { Dim::Three };
     let rho_p = s.grains.density.si;
-    let fills: Vec<(&String, Vector3<f64>, Vector3<f64>, f64)> = s
+    type FillSpec<'a> = (&'a String, Vector3<f64>, Vector3<f64>, f64, FillState);
+    let fills: Vec<FillSpec> = s
         .sources
         .iter()
         .filter_map(|(n, src)| match src {
-            Source::Fill { min, max, packing } => Some((n, si3(min), si3(max), *packing)),
+            Source::Fill {
+                min,
+                max,
+                packing,
+                initial_state,
+            } => Some((n, si3(min), si3(max), *packing, *initial_state)),
             _ => None,
         })
         .collect();
@@ -156,7 +162,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
             // h0 from the IP count of the initial fills: one IP per h0^d of fill.
             let vol: f64 = fills
                 .iter()
-                .map(|(_, a, b, _)| {
+                .map(|(_, a, b, _, _)| {
                     let d = b - a;
                     if two_d {
                         d.x * d.z
@@ -177,16 +183,43 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     };
     let mut particles = Particles::new();
     let mut m0 = None;
-    for (_, lo, hi, packing) in &fills {
+    for (name, lo, hi, packing, state) in &fills {
         let lat = lattice_fill([lo.x, lo.y, lo.z], [hi.x, hi.y, hi.z], h0, two_d);
         let cell = lat.cell_volume();
         // m0 = packing rho_p dV of the first fill; later fills keep m0 and get the density
         // that makes their lattice carry their packing: rho = m0 / dV.
         let m = *m0.get_or_insert(packing * rho_p * cell);
         let rho = m / cell;
-        for p in &lat.positions {
-            let y = if two_d { 0.0 } else { p[1] };
-            particles.push(Vector3::new(p[0], y, p[2]), Vector3::zeros(), rho);
+        match state {
+            FillState::Unstrained => {
+                for p in &lat.positions {
+                    let y = if two_d { 0.0 } else { p[1] };
+                    particles.push(Vector3::new(p[0], y, p[2]), Vector3::zeros(), rho);
+                }
+            }
+            FillState::Geostatic => {
+                let layers = geostatic_fill(&law, s, name, &lat, m, lo.z)?;
+                let z_top = layers.last().map_or(lo.z, |l| {
+                    l.z + 0.5 * m / (l.rho * lat.spacing[0] * lat.spacing[1])
+                });
+                if z_top > s.domain.max[2].si {
+                    return Err(RunError::Unsupported {
+                        key: format!("sources.{name}.initial_state"),
+                        msg: format!(
+                            "the geostatic bed reaches z = {z_top:.5} m, above the domain's top {:.5} m",
+                            s.domain.max[2].si
+                        ),
+                    });
+                }
+                let per_layer = lat.counts[0] * lat.counts[1];
+                for (k, p) in lat.positions.iter().enumerate() {
+                    let l = &layers[k / per_layer];
+                    let y = if two_d { 0.0 } else { p[1] };
+                    particles.push(Vector3::new(p[0], y, l.z), Vector3::zeros(), l.rho);
+                    *particles.e.last_mut().expect("just pushed") =
+                        Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, l.e_zz));
+                }
+            }
         }
     }
     let dom_lo = si3(&s.domain.min);
@@ -263,6 +296,48 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         law,
         h0,
         m0,
+    })
+}
+
+/// The layers of a geostatic fill (`FillState::Geostatic`): the lattice's layers (its z
+/// counts), each of mass m0 per lattice column, at the law's uniaxial state carrying the
+/// weight above. The stress is the solver's: the law at the uniaxial Almansi strain from
+/// rho_0, then its yield cap (a K0 compression of the shipped law lies beyond the cap), with
+/// the density capped as the solver caps it.
+fn geostatic_fill(
+    law: &YuuUmekage,
+    s: &Scene,
+    name: &str,
+    lat: &super::build::Lattice,
+    m0: f64,
+    z_bottom: f64,
+) -> Result<Vec<super::build::GeostaticLayer>, RunError> {
+    let g = -s.domain.gravity[2];
+    let rho0 = law.rho_0();
+    let rho_hi = law.rho_max() * (1.0 - Settings::default().rho_max_margin);
+    let sigma = |rho: f64| {
+        let e = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, uniaxial_almansi(rho, rho0)));
+        let mut cc = ClampCounts::default();
+        let st = law.stress(&e, &Matrix3::zeros(), rho, &mut cc);
+        law.admissible(&st, &mut cc)[(2, 2)]
+    };
+    let mass_per_area = m0 / (lat.spacing[0] * lat.spacing[1]);
+    geostatic_layers(
+        z_bottom,
+        lat.counts[2],
+        mass_per_area,
+        g,
+        rho0,
+        rho_hi,
+        sigma,
+    )
+    .map_err(|sig| RunError::Unsupported {
+        key: format!("sources.{name}.initial_state"),
+        msg: format!(
+            "the law carries at most {:.4e} Pa under uniaxial compression below its density \
+                 cap {rho_hi:.1} kg/m^3; the fill needs {sig:.4e} Pa at its base",
+            sigma(rho_hi)
+        ),
     })
 }
 

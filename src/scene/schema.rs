@@ -196,8 +196,12 @@ pub enum Source {
         min: [Length; 3],
         /// Upper corner.
         max: [Length; 3],
-        /// Solid fraction rho_b/rho_p of the fill.
+        /// Solid fraction rho_b/rho_p of the fill (sets the IP mass m0 = packing rho_p h0^d).
         packing: f64,
+        /// State the IPs start in: `unstrained` (default: the lattice at `packing`, E = 0)
+        /// or `geostatic` (the law's own state at rest under the fill's weight).
+        #[serde(default)]
+        initial_state: FillState,
     },
     /// Pour from a circular exit: IPs placed uniformly at random over the exit disc (seeded)
     /// enter with `speed` downwards at `mass_rate` from `start` to `stop`.
@@ -219,6 +223,24 @@ pub enum Source {
         /// Stop time.
         stop: Time,
     },
+}
+
+/// Initial state of a lattice fill.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FillState {
+    /// Every IP at the lattice density rho_b = packing rho_p with zero strain. Above rho_0
+    /// that is a dense packing without strain memory: stress free, and at the stiffest
+    /// point of a pole-family law (the DEM never samples it: its strain is measured from
+    /// rho_0, PHYSICS.md section 4). The material must strain under its own weight.
+    #[default]
+    Unstrained,
+    /// Each horizontal layer at the density and uniaxial (K0) Almansi strain, measured from
+    /// rho_0, at which the law (with its yield cap) carries the weight of the layers above:
+    /// sigma_zz = g m_layer (k + 1/2). Same IP count and m0 as `unstrained`; the layers are
+    /// spaced m0 / (rho_k dx dy) apart, so the bed's height follows from the law (the region's
+    /// top is not kept). Needs gravity along -z.
+    Geostatic,
 }
 
 fn default_pour_packing() -> f64 {

@@ -149,7 +149,12 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
     for (name, src) in &s.sources {
         let key = format!("sources.{name}");
         match src {
-            Source::Fill { min, max, packing } => {
+            Source::Fill {
+                min,
+                max,
+                packing,
+                initial_state,
+            } => {
                 if !(*packing > 0.0 && *packing <= 0.74) {
                     return Err(bad(
                         &format!("{key}.packing"),
@@ -168,6 +173,17 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 for (other, ob) in &fills {
                     if overlap(ob, &b) {
                         return Err(bad(&key, format!("fill region overlaps sources.{other}")));
+                    }
+                }
+                if *initial_state == FillState::Geostatic {
+                    let g = s.domain.gravity;
+                    if !(g[0] == 0.0 && g[1] == 0.0 && g[2] < 0.0) {
+                        return Err(bad(
+                            &format!("{key}.initial_state"),
+                            format!(
+                                "\"geostatic\" needs gravity along -z (domain.gravity = [0, 0, -g]), got {g:?}"
+                            ),
+                        ));
                     }
                 }
                 fills.push((name.clone(), b));
