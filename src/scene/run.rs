@@ -285,6 +285,9 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         alpha: sv.viscosity.alpha,
         beta: sv.viscosity.beta,
         gravity: Vector3::from(s.domain.gravity),
+        skin_fraction: sv
+            .skin_fraction
+            .unwrap_or(Settings::default().skin_fraction),
         ..Settings::default()
     };
     Ok(Setup {

@@ -327,6 +327,14 @@ pub struct Solver {
     /// Named preset ("preview" or "publication") applied before the explicit keys.
     #[serde(default)]
     pub preset: Option<String>,
+    /// Verlet skin as a fraction of the initial support 2 h0 (default 0.08). The lists are
+    /// rebuilt when any IP has moved half the skin, so a scene with a fast stream (the
+    /// hopper's ~1.5 m/s below the slit) rebuilds every few steps at the default; a larger
+    /// skin trades longer lists for fewer rebuilds (on the Table-1 hopper 0.04-0.3 cost the
+    /// same within the machine's noise). It changes results only through the summation
+    /// order after a re-sort: round-off, which a flowing bed amplifies.
+    #[serde(default)]
+    pub skin_fraction: Option<f64>,
 }
 
 fn default_courant() -> f64 {
@@ -345,6 +353,7 @@ impl Default for Solver {
             viscosity: Viscosity::default(),
             dt_fixed: None,
             preset: None,
+            skin_fraction: None,
         }
     }
 }

@@ -225,6 +225,14 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             .and_then(|_| a.cells(lo, hi, s.domain.dimension == Dimensionality::TwoD))
             .map_err(|(key, msg)| bad(&key, msg))?;
     }
+    if let Some(f) = s.solver.skin_fraction {
+        if !(f > 0.0 && f <= 1.0) {
+            return Err(bad(
+                "solver.skin_fraction",
+                format!("must be in (0, 1], got {f}"),
+            ));
+        }
+    }
     if !(s.solver.courant > 0.0 && s.solver.courant <= 2.0) {
         return Err(bad(
             "solver.courant",
