@@ -73,6 +73,18 @@ pub trait ConstitutiveLaw: Send + Sync {
         let _ = e;
         self.sound_speed(rho_b)
     }
+    /// [`ConstitutiveLaw::stress`] and [`ConstitutiveLaw::wave_speed`] at the same state in
+    /// one call (a law may share work between them); must return the same numbers as the
+    /// two calls. The default makes the two calls.
+    fn stress_and_wave_speed(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> (Matrix3<f64>, f64) {
+        (self.stress(e, d, rho_b, clamps), self.wave_speed(e, rho_b))
+    }
     /// Bring a stored strain back to the largest magnitude the law was fitted on, keeping its
     /// direction; true if it was changed. The default keeps every strain. (Beyond the fitted
     /// range the law evaluates at the range's end anyway, so a larger stored strain changes no

@@ -322,13 +322,53 @@ impl YuuUmekage {
     ) -> StressParts {
         clamps.evaluations += 1;
         let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
-        let v = &self.validity;
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
+        let n = normal_brackets(&a, &es, &c3);
+        self.parts_at(d, rho, &es, &a, &n, &c5, &c6, clamps)
+    }
+
+    /// The stress and [`YuuUmekage::tangent_wave_speed`] at the same strain and density in
+    /// one evaluation: the clamps, the A_k(x) and the normal brackets are computed once.
+    /// The same numbers as the two separate calls (the same helpers on the same values);
+    /// clamps are counted as by the stress alone.
+    pub fn stress_and_wave_speed(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> (Matrix3<f64>, f64) {
+        clamps.evaluations += 1;
+        let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
+        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
+        let n = normal_brackets(&a, &es, &c3);
+        let p = self.parts_at(d, rho, &es, &a, &n, &c5, &c6, clamps);
+        let c = self.wave_speed_at(rho, x, &a, &n);
+        (p.static_stress + p.rate_stress, c)
+    }
+
+    /// [`YuuUmekage::stress_parts`] after the clamps: density `rho`, strain E' `es`, the
+    /// A_k at |E|, the normal brackets `n` and the A5, A6 bases.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn parts_at(
+        &self,
+        d: &Matrix3<f64>,
+        rho: f64,
+        es: &Matrix3<f64>,
+        a: &[f64; 6],
+        n: &[f64; 3],
+        c5: &[f64; 3],
+        c6: &[f64; 3],
+        clamps: &mut ClampCounts,
+    ) -> StressParts {
+        let v = &self.validity;
         let f = self.f(rho);
         let fa = f * self.alpha;
         let ee = |i: usize, j: usize| es[(i, j)];
-        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
-        let [sxx, syy, szz] = normal_brackets(&a, &es, &c3).map(|n| fa * n);
+        let [sxx, syy, szz] = n.map(|n| fa * n);
         let tau = (sxx + syy + szz).abs() / 2.0;
         let ft = self.shear_factor(rho) * tau;
         let sxy = ft * (a[3] * ee(0, 1) + a[4] * c5[0] + a[5] * c6[0]);
@@ -464,12 +504,19 @@ impl YuuUmekage {
     pub fn tangent_wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         // Same clamps as the stress (not counted: this is not a stress evaluation).
         let (rho, x, es) = self.clamped_state(e, rho_b, &mut ClampCounts::default());
-        let cs = self.state.sound_speed(rho);
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
-        let da: [f64; 6] = std::array::from_fn(|k| self.a[k].deriv(x).abs());
-        let fa = (self.f(rho) * self.alpha).abs();
         let (c3, _, _) = coupling_bases(&es, self.options.shear_coupling);
         let n = normal_brackets(&a, &es, &c3);
+        self.wave_speed_at(rho, x, &a, &n)
+    }
+
+    /// [`YuuUmekage::tangent_wave_speed`] after the clamps: density `rho`, |E| `x`, the
+    /// A_k at x and the normal brackets `n`.
+    #[inline]
+    fn wave_speed_at(&self, rho: f64, x: f64, a: &[f64; 6], n: &[f64; 3]) -> f64 {
+        let cs = self.state.sound_speed(rho);
+        let da: [f64; 6] = std::array::from_fn(|k| self.a[k].deriv(x).abs());
+        let fa = (self.f(rho) * self.alpha).abs();
         let b = n.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let tau = fa * (n[0] + n[1] + n[2]).abs() / 2.0;
         let dn = x * (da[0] + 2.0 * da[1] + 2.0 * da[2]);
@@ -602,6 +649,16 @@ impl ConstitutiveLaw for YuuUmekage {
     }
     fn wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         self.tangent_wave_speed(e, rho_b)
+    }
+    #[inline]
+    fn stress_and_wave_speed(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_b: f64,
+        clamps: &mut ClampCounts,
+    ) -> (Matrix3<f64>, f64) {
+        YuuUmekage::stress_and_wave_speed(self, e, d, rho_b, clamps)
     }
     fn cap_strain(&self, e: &mut Matrix3<f64>) -> bool {
         let top = self.validity.strain[1];

@@ -535,14 +535,16 @@ impl<L: ConstitutiveLaw> Sph<L> {
                         rho
                     };
                     let e_eff = if rho <= rho0 { Matrix3::zeros() } else { *e };
-                    let mut s = law.stress(&e_eff, d, rc, &mut cc);
+                    // The wave speed (viscosity, Courant step) at the same state, sharing the
+                    // law's work with the stress.
+                    let (mut s, c) = law.stress_and_wave_speed(&e_eff, d, rc, &mut cc);
                     if cutoff && !compressive(&s) {
                         s = clip_tension(&s);
                     }
                     // The law's yield cap after the cutoff: clipping tension can raise q/p.
                     s = law.admissible(&s, &mut cc);
                     *sig = s;
-                    b.c = law.wave_speed(&e_eff, rc);
+                    b.c = c;
                     b.s = Sym::from_matrix(&(s / (rho * rho))).c;
                     (cc, nc)
                 },
@@ -645,7 +647,8 @@ impl<L: ConstitutiveLaw> Sph<L> {
         let (act, act_n) = (&self.act, &self.act_n);
         self.wslot.resize(n, WallSlots::default());
         let walls = &self.bounds.walls;
-        let inter: u64 = (
+        // Interactions and particles without neighbours, in the same pass.
+        let (inter, ballistic): (u64, u64) = (
             &mut f.x[..],
             &mut f.v[..],
             &mut f.rho[..],
@@ -693,12 +696,12 @@ impl<L: ConstitutiveLaw> Sph<L> {
                 *li = l;
                 *di = d;
                 *nni = cnt;
-                cnt as u64
+                (cnt as u64, (cnt == 0) as u64)
             })
-            .sum();
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
         self.counters.interactions_last = inter;
         self.counters.interactions += inter;
-        self.counters.ballistic_last = self.nn.par_iter().filter(|&&c| c == 0).count() as u64;
+        self.counters.ballistic_last = ballistic;
         self.wall_contacts(y, f, dt);
         if let Some(t0) = t0 {
             self.counters.t_interactions += t0.elapsed().as_secs_f64();

@@ -512,7 +512,10 @@ impl<L: ConstitutiveLaw> Solver<L> {
         let p = &self.state;
         // h decreases with density, so h_min is h at the largest density (one cube root).
         let rho0 = law.rho_0();
-        let (cmax, rmax) = (0..p.len())
+        // One pass for the wave speeds, densities and accelerations (max is exact in any
+        // order, so the result does not depend on the split).
+        let acc = self.stepper.rates().map(|f| &f.v[..]);
+        let (cmax, rmax, amax) = (0..p.len())
             .into_par_iter()
             .map(|i| {
                 let r = p.rho[i].min(cap);
@@ -522,17 +525,20 @@ impl<L: ConstitutiveLaw> Solver<L> {
                 } else {
                     law.wave_speed(&p.e[i], r)
                 };
-                (c + p.v[i].norm(), p.rho[i])
+                let a = acc.and_then(|a| a.get(i)).map_or(0.0, |a| a.norm());
+                (c + p.v[i].norm(), p.rho[i], a)
             })
-            .reduce(|| (0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+            .reduce(
+                || (0.0f64, 0.0f64, 0.0f64),
+                |a, b| (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2)),
+            );
         let hmin = self.sph.h_of(rmax);
         let s = &self.sph.s;
         let mut dt = s.dt_max;
         if cmax > 0.0 {
             dt = dt.min(s.courant * 2.0 * hmin / cmax);
         }
-        if let Some(f) = self.stepper.rates() {
-            let amax = f.v.par_iter().map(|a| a.norm()).reduce(|| 0.0, f64::max);
+        if acc.is_some() {
             if amax > 0.0 {
                 dt = dt.min(s.force_factor * (hmin / amax).sqrt());
             }
