@@ -371,6 +371,35 @@ impl<L: ConstitutiveLaw> Sph<L> {
         self.h = h;
     }
 
+    /// [`Sph::update_h`] and [`NeighbourList::needs_rebuild`] in one parallel pass (the
+    /// same values and the same decision).
+    fn update_h_and_check(&mut self, y: &Particles) -> bool {
+        let n = y.len();
+        let nl = &self.nl;
+        if n != nl.n_real() || nl.x_build.len() != n || nl.h_build.len() != n {
+            self.update_h(y);
+            return true;
+        }
+        let mut h = std::mem::take(&mut self.h);
+        h.resize(n, 0.0);
+        let (d2, dh) = (
+            &mut h[..],
+            &y.x[..],
+            &y.rho[..],
+            &nl.x_build[..],
+            &nl.h_build[..],
+        )
+            .into_par_iter()
+            .map(|(h, x, &r, xb, &hb)| {
+                *h = self.h_of(r);
+                ((x - xb).norm_squared(), *h - hb)
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        self.h = h;
+        let moved = 2.0 * d2.sqrt() + 2.0 * dh.max(0.0);
+        moved.is_nan() || moved > nl.skin
+    }
+
     /// Make sure per-particle arrays match `n` real particles (fresh values after a
     /// change of count).
     fn resize(&mut self, n: usize) {
@@ -495,8 +524,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
     ) -> Result<(), SphError> {
         let n = y.len();
         self.resize(n);
-        self.update_h(y);
-        if self.nl.needs_rebuild(&y.x, &self.h) {
+        if self.update_h_and_check(y) {
             let t0 = self.timing.then(std::time::Instant::now);
             self.nl.build(&y.x, &self.h, &self.bounds);
             if let Some(t0) = t0 {
@@ -504,11 +532,18 @@ impl<L: ConstitutiveLaw> Sph<L> {
             }
         }
         let t0 = self.timing.then(std::time::Instant::now);
-        self.refresh_kinematics(y);
-        if self.s.density == DensityMode::Summation {
+        let summation_pass = self.s.density == DensityMode::Summation;
+        let gradient_pass = self.s.rate_stress == RateStress::TwoPass && self.law.has_rate_term();
+        // Without these passes the law pass and the ghost pass below copy the kinematics
+        // into the records themselves (two parallel regions fewer; the same values).
+        self.nb.resize(n + self.nl.n_ghosts(), Nb::default());
+        if summation_pass || gradient_pass {
+            self.refresh_kinematics(y);
+        }
+        if summation_pass {
             self.summation_density(y);
         }
-        if self.s.rate_stress == RateStress::TwoPass && self.law.has_rate_term() {
+        if gradient_pass {
             self.velocity_gradients();
         }
         // Law pass over the real particles.
@@ -516,10 +551,14 @@ impl<L: ConstitutiveLaw> Sph<L> {
         let rho0 = self.law.rho_0();
         let cutoff = self.s.tension == Tension::Cutoff;
         let law = &self.law;
+        let m0 = self.s.m0;
         let (real, ghost) = self.nb.split_at_mut(n);
         let (clamps, _capped) = (
             &mut self.sigma[..],
             &mut *real,
+            &y.x[..],
+            &y.v[..],
+            &self.h[..],
             &y.rho[..],
             &y.e[..],
             &self.d[..],
@@ -527,7 +566,13 @@ impl<L: ConstitutiveLaw> Sph<L> {
             .into_par_iter()
             .fold(
                 || (ClampCounts::default(), 0u64),
-                |(mut cc, mut nc), (sig, b, &rho, e, d)| {
+                |(mut cc, mut nc), (sig, b, x, v, &h, &rho, e, d)| {
+                    // Kinematics (as `refresh_kinematics`).
+                    b.x = [x[0], x[1], x[2]];
+                    b.v = [v[0], v[1], v[2]];
+                    b.rho = rho;
+                    b.h = h;
+                    b.vol = m0 / rho;
                     let rc = if rho > cap {
                         nc += 1;
                         cap
@@ -559,13 +604,20 @@ impl<L: ConstitutiveLaw> Sph<L> {
         // Stage states may exceed the cap before projection; the law sees the cap (counted
         // by the law itself), the state is clamped and counted in `project`.
         self.counters.law.merge(&clamps);
-        // Ghost stresses R sigma R^T and sound speeds.
+        // Ghost kinematics (as `refresh_kinematics`), stresses R sigma R^T and sound speeds.
         {
             let real: &[Nb] = real;
             (ghost, &self.nl.ghost_src[..], &self.nl.ghost_tr[..])
                 .into_par_iter()
                 .for_each(|(b, &k, t)| {
                     let a = &real[k as usize];
+                    let x = t.apply(&a.xv());
+                    let v = t.r * a.vv();
+                    b.x = [x[0], x[1], x[2]];
+                    b.v = [v[0], v[1], v[2]];
+                    b.rho = a.rho;
+                    b.h = a.h;
+                    b.vol = a.vol;
                     b.c = a.c;
                     b.s = if t.walls == 0 {
                         a.s

@@ -144,34 +144,33 @@ impl OdeState for Particles {
         if self.id.len() != base.id.len() || self.id != base.id {
             self.id.clone_from(&base.id);
         }
-        self.x.par_iter_mut().enumerate().for_each(|(i, y)| {
-            let mut s = base.x[i];
-            for (c, f) in terms {
-                s += f.x[i] * *c;
-            }
-            *y = s;
-        });
-        self.v.par_iter_mut().enumerate().for_each(|(i, y)| {
-            let mut s = base.v[i];
-            for (c, f) in terms {
-                s += f.v[i] * *c;
-            }
-            *y = s;
-        });
-        self.rho.par_iter_mut().enumerate().for_each(|(i, y)| {
-            let mut s = base.rho[i];
-            for (c, f) in terms {
-                s += f.rho[i] * *c;
-            }
-            *y = s;
-        });
-        self.e.par_iter_mut().enumerate().for_each(|(i, y)| {
-            let mut s = base.e[i];
-            for (c, f) in terms {
-                s += f.e[i] * *c;
-            }
-            *y = s;
-        });
+        // One parallel pass over all four fields (fewer parallel regions per step; the
+        // same operations per element).
+        (&mut self.x[..], &mut self.v[..], &mut self.rho[..], &mut self.e[..])
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(i, (x, v, rho, e))| {
+                let mut s = base.x[i];
+                for (c, f) in terms {
+                    s += f.x[i] * *c;
+                }
+                *x = s;
+                let mut s = base.v[i];
+                for (c, f) in terms {
+                    s += f.v[i] * *c;
+                }
+                *v = s;
+                let mut s = base.rho[i];
+                for (c, f) in terms {
+                    s += f.rho[i] * *c;
+                }
+                *rho = s;
+                let mut s = base.e[i];
+                for (c, f) in terms {
+                    s += f.e[i] * *c;
+                }
+                *e = s;
+            });
     }
 
     fn add_position_kick(&mut self, f: &Self, c: f64) {
