@@ -146,7 +146,12 @@ impl OdeState for Particles {
         }
         // One parallel pass over all four fields (fewer parallel regions per step; the
         // same operations per element).
-        (&mut self.x[..], &mut self.v[..], &mut self.rho[..], &mut self.e[..])
+        (
+            &mut self.x[..],
+            &mut self.v[..],
+            &mut self.rho[..],
+            &mut self.e[..],
+        )
             .into_par_iter()
             .enumerate()
             .for_each(|(i, (x, v, rho, e))| {

@@ -538,10 +538,8 @@ impl<L: ConstitutiveLaw> Solver<L> {
         if cmax > 0.0 {
             dt = dt.min(s.courant * 2.0 * hmin / cmax);
         }
-        if acc.is_some() {
-            if amax > 0.0 {
-                dt = dt.min(s.force_factor * (hmin / amax).sqrt());
-            }
+        if acc.is_some() && amax > 0.0 {
+            dt = dt.min(s.force_factor * (hmin / amax).sqrt());
         }
         dt
     }
