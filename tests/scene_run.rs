@@ -41,7 +41,14 @@ fn f(v: &Value) -> f64 {
 /// (masses are m0 times integer counts).
 #[test]
 fn every_shipped_example_runs_a_step() {
-    let cases: [(&str, &[&str]); 4] = [
+    let cases: [(&str, &[&str]); 5] = [
+        (
+            "hopper-2d.toml",
+            &[
+                "stages.settle.duration=\"10 us\"",
+                "stages.discharge.duration=\"10 us\"",
+            ],
+        ),
         (
             "hopper.toml",
             &[
