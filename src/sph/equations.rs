@@ -14,7 +14,7 @@
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
-use super::boundary::Boundaries;
+use super::boundary::{Boundaries, Transform};
 use super::integrate::OdeSystem;
 use super::kernel::{invert_moment, CubicSpline, Dim};
 use super::neighbours::{NeighbourList, NOT_OWNER};
@@ -149,6 +149,18 @@ impl Nb {
     #[inline(always)]
     fn vv(&self) -> Vector3<f64> {
         Vector3::new(self.v[0], self.v[1], self.v[2])
+    }
+    /// Kinematics of the mirror image of `a` under the wall transform `t` (position and
+    /// velocity mirrored; density, h and volume copied).
+    #[inline(always)]
+    fn ghost_of(&mut self, a: &Nb, t: &Transform) {
+        let x = t.apply(&a.xv());
+        let v = t.r * a.vv();
+        self.x = [x[0], x[1], x[2]];
+        self.v = [v[0], v[1], v[2]];
+        self.rho = a.rho;
+        self.h = a.h;
+        self.vol = a.vol;
     }
 }
 
@@ -458,14 +470,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
         (ghost, &self.nl.ghost_src[..], &self.nl.ghost_tr[..])
             .into_par_iter()
             .for_each(|(b, &s, t)| {
-                let a = &real[s as usize];
-                let x = t.apply(&a.xv());
-                let v = t.r * a.vv();
-                b.x = [x[0], x[1], x[2]];
-                b.v = [v[0], v[1], v[2]];
-                b.rho = a.rho;
-                b.h = a.h;
-                b.vol = a.vol;
+                b.ghost_of(&real[s as usize], t);
             });
     }
 
@@ -611,13 +616,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
                 .into_par_iter()
                 .for_each(|(b, &k, t)| {
                     let a = &real[k as usize];
-                    let x = t.apply(&a.xv());
-                    let v = t.r * a.vv();
-                    b.x = [x[0], x[1], x[2]];
-                    b.v = [v[0], v[1], v[2]];
-                    b.rho = a.rho;
-                    b.h = a.h;
-                    b.vol = a.vol;
+                    b.ghost_of(a, t);
                     b.c = a.c;
                     b.s = if t.walls == 0 {
                         a.s
