@@ -72,6 +72,8 @@ pub struct GeostaticLayer {
     pub e_zz: f64,
     /// Vertical stress the layer carries, Pa (compression positive).
     pub sigma_zz: f64,
+    /// Layer thickness mass_per_area / rho, m.
+    pub thickness: f64,
 }
 
 /// The vertical Almansi strain of a uniaxial compression from `rho_0` to `rho`.
@@ -121,14 +123,14 @@ pub fn geostatic_layers(
             rho,
             e_zz: uniaxial_almansi(rho, rho_0),
             sigma_zz: sigma,
+            thickness: mass_per_area / rho,
         });
     }
     let mut z = z_bottom;
     let mut out: Vec<GeostaticLayer> = from_top.into_iter().rev().collect();
     for l in &mut out {
-        let t = mass_per_area / l.rho;
-        l.z = z + 0.5 * t;
-        z += t;
+        l.z = z + 0.5 * l.thickness;
+        z += l.thickness;
     }
     Ok(out)
 }

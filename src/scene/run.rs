@@ -199,9 +199,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
             }
             FillState::Geostatic => {
                 let layers = geostatic_fill(&law, s, name, &lat, m, lo.z)?;
-                let z_top = layers.last().map_or(lo.z, |l| {
-                    l.z + 0.5 * m / (l.rho * lat.spacing[0] * lat.spacing[1])
-                });
+                let z_top = layers.last().map_or(lo.z, |l| l.z + 0.5 * l.thickness);
                 if z_top > s.domain.max[2].si {
                     return Err(RunError::Unsupported {
                         key: format!("sources.{name}.initial_state"),

@@ -150,6 +150,15 @@ impl Nb {
     fn vv(&self) -> Vector3<f64> {
         Vector3::new(self.v[0], self.v[1], self.v[2])
     }
+    /// Kinematics of a real particle (volume m0 / rho).
+    #[inline(always)]
+    fn set_kinematics(&mut self, x: &Vector3<f64>, v: &Vector3<f64>, rho: f64, h: f64, m0: f64) {
+        self.x = [x[0], x[1], x[2]];
+        self.v = [v[0], v[1], v[2]];
+        self.rho = rho;
+        self.h = h;
+        self.vol = m0 / rho;
+    }
     /// Kinematics of the mirror image of `a` under the wall transform `t` (position and
     /// velocity mirrored; density, h and volume copied).
     #[inline(always)]
@@ -408,8 +417,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
             })
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
         self.h = h;
-        let moved = 2.0 * d2.sqrt() + 2.0 * dh.max(0.0);
-        moved.is_nan() || moved > nl.skin
+        self.nl.outgrown(d2, dh)
     }
 
     /// Make sure per-particle arrays match `n` real particles (fresh values after a
@@ -459,13 +467,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
         let (real, ghost) = self.nb.split_at_mut(n);
         (&mut *real, &y.x[..], &y.v[..], &y.rho[..], &self.h[..])
             .into_par_iter()
-            .for_each(|(b, x, v, &rho, &h)| {
-                b.x = [x[0], x[1], x[2]];
-                b.v = [v[0], v[1], v[2]];
-                b.rho = rho;
-                b.h = h;
-                b.vol = m0 / rho;
-            });
+            .for_each(|(b, x, v, &rho, &h)| b.set_kinematics(x, v, rho, h, m0));
         let real: &[Nb] = real;
         (ghost, &self.nl.ghost_src[..], &self.nl.ghost_tr[..])
             .into_par_iter()
@@ -572,12 +574,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
             .fold(
                 || (ClampCounts::default(), 0u64),
                 |(mut cc, mut nc), (sig, b, x, v, &h, &rho, e, d)| {
-                    // Kinematics (as `refresh_kinematics`).
-                    b.x = [x[0], x[1], x[2]];
-                    b.v = [v[0], v[1], v[2]];
-                    b.rho = rho;
-                    b.h = h;
-                    b.vol = m0 / rho;
+                    b.set_kinematics(x, v, rho, h, m0);
                     let rc = if rho > cap {
                         nc += 1;
                         cap

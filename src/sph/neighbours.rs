@@ -165,7 +165,12 @@ impl NeighbourList {
             .zip(self.x_build.par_iter().zip(self.h_build.par_iter()))
             .map(|((x, h), (xb, hb))| ((x - xb).norm_squared(), h - hb))
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
-        // NaN displacements also trigger a rebuild.
+        self.outgrown(d2, dh)
+    }
+
+    /// Whether the largest squared displacement `d2` and the largest growth of h `dh` since
+    /// the build have used up the skin (NaN displacements also count).
+    pub(crate) fn outgrown(&self, d2: f64, dh: f64) -> bool {
         let moved = 2.0 * d2.sqrt() + 2.0 * dh.max(0.0);
         moved.is_nan() || moved > self.skin
     }

@@ -134,6 +134,20 @@ fn permute_vec<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[usize]) {
     *v = new;
 }
 
+/// base + sum c f(term), summed in the order of `terms`.
+#[inline(always)]
+fn lincomb<T: Copy + std::ops::AddAssign + std::ops::Mul<f64, Output = T>>(
+    base: T,
+    terms: &[(f64, &Particles)],
+    f: impl Fn(&Particles) -> T,
+) -> T {
+    let mut s = base;
+    for (c, t) in terms {
+        s += f(t) * *c;
+    }
+    s
+}
+
 impl OdeState for Particles {
     fn set_lincomb(&mut self, base: &Self, terms: &[(f64, &Self)]) {
         let n = base.len();
@@ -155,26 +169,10 @@ impl OdeState for Particles {
             .into_par_iter()
             .enumerate()
             .for_each(|(i, (x, v, rho, e))| {
-                let mut s = base.x[i];
-                for (c, f) in terms {
-                    s += f.x[i] * *c;
-                }
-                *x = s;
-                let mut s = base.v[i];
-                for (c, f) in terms {
-                    s += f.v[i] * *c;
-                }
-                *v = s;
-                let mut s = base.rho[i];
-                for (c, f) in terms {
-                    s += f.rho[i] * *c;
-                }
-                *rho = s;
-                let mut s = base.e[i];
-                for (c, f) in terms {
-                    s += f.e[i] * *c;
-                }
-                *e = s;
+                *x = lincomb(base.x[i], terms, |f| f.x[i]);
+                *v = lincomb(base.v[i], terms, |f| f.v[i]);
+                *rho = lincomb(base.rho[i], terms, |f| f.rho[i]);
+                *e = lincomb(base.e[i], terms, |f| f.e[i]);
             });
     }
 
