@@ -6,15 +6,20 @@
 
 use nalgebra::Matrix3;
 
+use tension::{clip_tension, compressive};
+
 pub mod family;
 pub mod file;
 pub mod handwritten;
+pub mod rules;
 pub mod state;
+pub mod tension;
 pub mod yield_cap;
 pub mod yuu_umekage;
 
 pub use family::{Coef, Family};
 pub use file::{LawFile, LawFileError};
+pub use rules::{MaterialRules, StrainMemory, Tension};
 pub use state::{StateEquation, StateForm};
 pub use yield_cap::{CapAction, DruckerPrager, YieldCapFit};
 pub use yuu_umekage::{
@@ -48,6 +53,19 @@ impl ClampCounts {
         self.evaluations += o.evaluations;
         self.yield_cap += o.yield_cap;
     }
+}
+
+/// What [`ConstitutiveLaw::project_state`] did to one stored state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateAction {
+    /// Unchanged.
+    Kept,
+    /// Set to the law's unloaded state (the printed law's reset at rho_0).
+    Reset,
+    /// Brought back to the law's fitted strain range.
+    Capped,
+    /// Returned onto the yield surface (the stored strain is the elastic part).
+    Returned,
 }
 
 /// A constitutive law as the solver uses it. One evaluation is a small fixed-size computation
@@ -100,7 +118,78 @@ pub trait ConstitutiveLaw: Send + Sync {
         let _ = clamps;
         *s
     }
-    /// Density below which the material carries no strain memory (reset rule), kg/m^3.
+    /// The stress the material carries at its stored state, with the wave speed there: what
+    /// the solver's law pass uses. `e` is the stored state (the transported strain), `rho_eval`
+    /// the density the law evaluates at (clamped below rho_max by the solver), `rho` the
+    /// particle's density. The default is the printed law's reading: no strain memory at or
+    /// below rho_0, the law's stress, the tension cutoff when `rules` ask for it, then
+    /// [`ConstitutiveLaw::admissible`].
+    #[inline]
+    fn carried_stress(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_eval: f64,
+        rho: f64,
+        rules: &MaterialRules,
+        clamps: &mut ClampCounts,
+    ) -> (Matrix3<f64>, f64) {
+        let e_eff = if rho <= self.rho_0() {
+            Matrix3::zeros()
+        } else {
+            *e
+        };
+        let (mut s, c) = self.stress_and_wave_speed(&e_eff, d, rho_eval, clamps);
+        if rules.tension == Tension::Cutoff && !compressive(&s) {
+            s = clip_tension(&s);
+        }
+        // The yield cap after the cutoff: clipping tension can raise q/p.
+        (self.admissible(&s, clamps), c)
+    }
+    /// The fastest wave at the stored state `e` (as [`ConstitutiveLaw::carried_stress`] sees
+    /// it), for the Courant step; the default evaluates at zero strain at or below rho_0.
+    #[inline]
+    fn carried_wave_speed(&self, e: &Matrix3<f64>, rho_eval: f64, rho: f64) -> f64 {
+        if rho <= self.rho_0() {
+            self.wave_speed(&Matrix3::zeros(), rho_eval)
+        } else {
+            self.wave_speed(e, rho_eval)
+        }
+    }
+    /// The stored state the Almansi transport dE/dt = d - l^T E - E l acts on at density
+    /// `rho`; the default (the printed law) transports no memory at or below rho_0.
+    #[inline]
+    fn transported(&self, e: &Matrix3<f64>, rho: f64) -> Matrix3<f64> {
+        if rho <= self.rho_0() {
+            Matrix3::zeros()
+        } else {
+            *e
+        }
+    }
+    /// The law's rules on its stored state after every completed step, at the particle's
+    /// density `rho` and rate of deformation `d` (from the last evaluation). The default is the
+    /// printed law's: the strain is reset at or below rho_0, otherwise brought back to the
+    /// fitted range when `rules.strain_memory` asks for it. Returns what it did.
+    #[inline]
+    fn project_state(
+        &self,
+        e: &mut Matrix3<f64>,
+        rho: f64,
+        d: &Matrix3<f64>,
+        rules: &MaterialRules,
+    ) -> StateAction {
+        let _ = d;
+        if rho <= self.rho_0() {
+            *e = Matrix3::zeros();
+            StateAction::Reset
+        } else if rules.strain_memory == StrainMemory::CapAtFittedRange && self.cap_strain(e) {
+            StateAction::Capped
+        } else {
+            StateAction::Kept
+        }
+    }
+    /// Density below which the printed law carries no strain memory (reset rule), kg/m^3;
+    /// every law's stress vanishes at and below it (the jamming density of its state equation).
     fn rho_0(&self) -> f64;
     /// Maximum packing density; the solver clamps below it, kg/m^3.
     fn rho_max(&self) -> f64;

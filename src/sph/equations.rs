@@ -19,9 +19,10 @@ use super::integrate::OdeSystem;
 use super::kernel::{invert_moment, CubicSpline, Dim};
 use super::neighbours::{NeighbourList, NOT_OWNER};
 use super::particles::Particles;
-use super::solver::{DensityMode, RateStress, Settings, StrainMemory, Tension};
+use super::solver::{DensityMode, RateStress, Settings};
 use super::SphError;
-use crate::law::{ClampCounts, ConstitutiveLaw};
+pub use crate::law::tension::{clip_tension, compressive, sym_eigen3};
+use crate::law::{ClampCounts, ConstitutiveLaw, StateAction};
 
 /// A symmetric 3x3 tensor stored as its six independent components.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -106,6 +107,9 @@ pub struct EvalCounters {
     /// (`Settings::strain_memory = StrainMemory::CapAtFittedRange`).
     #[serde(default)]
     pub strain_capped: u64,
+    /// Projections that returned a stored (elastic) strain onto the law's yield surface.
+    #[serde(default)]
+    pub strain_returned: u64,
     /// Particles without any neighbour in the last evaluation (moving ballistically).
     pub ballistic_last: u64,
     /// Stick and slip friction events.
@@ -555,8 +559,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
         }
         // Law pass over the real particles.
         let cap = self.rho_cap();
-        let rho0 = self.law.rho_0();
-        let cutoff = self.s.tension == Tension::Cutoff;
+        let rules = self.s.material_rules();
         let law = &self.law;
         let m0 = self.s.m0;
         let (real, ghost) = self.nb.split_at_mut(n);
@@ -581,15 +584,10 @@ impl<L: ConstitutiveLaw> Sph<L> {
                     } else {
                         rho
                     };
-                    let e_eff = if rho <= rho0 { Matrix3::zeros() } else { *e };
-                    // The wave speed (viscosity, Courant step) at the same state, sharing the
-                    // law's work with the stress.
-                    let (mut s, c) = law.stress_and_wave_speed(&e_eff, d, rc, &mut cc);
-                    if cutoff && !compressive(&s) {
-                        s = clip_tension(&s);
-                    }
-                    // The law's yield cap after the cutoff: clipping tension can raise q/p.
-                    s = law.admissible(&s, &mut cc);
+                    // The stress the law's material carries at its stored state (its own
+                    // memory, tension and yield rules) and the wave speed (viscosity, Courant
+                    // step) at the same state, sharing the law's work.
+                    let (s, c) = law.carried_stress(e, d, rc, rho, &rules, &mut cc);
                     *sig = s;
                     b.c = c;
                     b.s = Sym::from_matrix(&(s / (rho * rho))).c;
@@ -695,6 +693,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
         let (act, act_n) = (&self.act, &self.act_n);
         self.wslot.resize(n, WallSlots::default());
         let walls = &self.bounds.walls;
+        let law = &self.law;
         // Interactions and particles without neighbours, in the same pass.
         let (inter, ballistic): (u64, u64) = (
             &mut f.x[..],
@@ -735,11 +734,7 @@ impl<L: ConstitutiveLaw> Sph<L> {
                 }
                 *fv = acc;
                 *fr = if summation { 0.0 } else { ctx.m0 * drho };
-                let e = if y.rho[i] <= rho0 {
-                    Matrix3::zeros()
-                } else {
-                    y.e[i]
-                };
+                let e = law.transported(&y.e[i], y.rho[i]);
                 *fe = d - l.transpose() * e - e * l;
                 *li = l;
                 *di = d;
@@ -1150,14 +1145,16 @@ impl<L: ConstitutiveLaw> OdeSystem<Particles> for Sph<L> {
         let cap = self.rho_cap();
         let rho0 = self.law.rho_0();
         let law = &self.law;
-        let cap_e = self.s.strain_memory == StrainMemory::CapAtFittedRange;
+        let rules = self.s.material_rules();
         let floor = DENSITY_FLOOR * rho0;
-        let (clamped, capped): (u64, u64) = y
+        let d = &self.d;
+        let (clamped, capped, returned): (u64, u64, u64) = y
             .rho
             .par_iter_mut()
             .zip(y.e.par_iter_mut())
-            .map(|(r, e)| {
-                let mut c = (0, 0);
+            .enumerate()
+            .map(|(i, (r, e))| {
+                let mut c = (0, 0, 0);
                 if *r > cap {
                     *r = cap;
                     c.0 = 1;
@@ -1169,147 +1166,24 @@ impl<L: ConstitutiveLaw> OdeSystem<Particles> for Sph<L> {
                     *r = floor;
                     c.0 = 1;
                 }
-                // Reset rule (PHYSICS.md section 4): loose material keeps no strain memory.
-                if *r <= rho0 {
-                    *e = Matrix3::zeros();
-                } else if cap_e && law.cap_strain(e) {
-                    c.1 = 1;
+                // The law's rules on its stored state (the printed law: reset at rho_0,
+                // PHYSICS.md section 4; an elasto-plastic law: the return onto its yield
+                // surface). `d` is from the last evaluation (absent before the first one).
+                let di = d.get(i).copied().unwrap_or_else(Matrix3::zeros);
+                match law.project_state(e, *r, &di, &rules) {
+                    StateAction::Capped => c.1 = 1,
+                    StateAction::Returned => c.2 = 1,
+                    StateAction::Kept | StateAction::Reset => {}
                 }
                 c
             })
-            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
         self.counters.density_clamped += clamped;
         self.counters.strain_capped += capped;
+        self.counters.strain_returned += returned;
     }
 }
 
 /// Lowest density an IP keeps, as a fraction of the law's rho_0 (packing ~0.3 for glass beads;
 /// h at most 2^(1/3) times h at rho_0). Counted with the density clamps.
 pub const DENSITY_FLOOR: f64 = 0.5;
-
-/// Is the symmetric stress positive semi-definite (no tensile principal value, compression
-/// positive)? Sylvester's criterion on all principal minors: cheap, so the eigen-decomposition
-/// runs only for the few particles that need clipping.
-#[inline]
-pub fn compressive(s: &Matrix3<f64>) -> bool {
-    let (a, b, c) = (s[(0, 0)], s[(1, 1)], s[(2, 2)]);
-    let (x, y, z) = (s[(0, 1)], s[(1, 2)], s[(0, 2)]);
-    a >= 0.0
-        && b >= 0.0
-        && c >= 0.0
-        && a * b - x * x >= 0.0
-        && b * c - y * y >= 0.0
-        && a * c - z * z >= 0.0
-        && s.determinant() >= 0.0
-}
-
-/// Clip the tensile principal stresses of a symmetric stress to zero, keeping its principal
-/// directions.
-pub fn clip_tension(s: &Matrix3<f64>) -> Matrix3<f64> {
-    let (l, v) = sym_eigen3(s);
-    let l = l.map(|x| x.max(0.0));
-    let mut out = Matrix3::zeros();
-    for a in 0..3 {
-        for b in a..3 {
-            let x = (0..3).fold(0.0, |acc, k| acc + v[(a, k)] * l[k] * v[(b, k)]);
-            out[(a, b)] = x;
-            out[(b, a)] = x;
-        }
-    }
-    out
-}
-
-/// Eigenvalues and eigenvectors (columns) of the symmetric part of a 3x3 matrix by cyclic
-/// Jacobi rotations: each rotation zeroes one off-diagonal entry and the off-diagonal norm
-/// falls quadratically, so 2-4 sweeps reach round-off (and stop there). Accurate for
-/// repeated eigenvalues too. Measured on the hopper path only about 20 % cheaper than
-/// nalgebra's general decomposition (the rotations are a chain of square roots and
-/// divisions); the tension cutoff runs it for nearly every particle of a settling bed.
-pub fn sym_eigen3(s: &Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
-    let mut a = [[0.0f64; 3]; 3];
-    for (i, row) in a.iter_mut().enumerate() {
-        for (j, x) in row.iter_mut().enumerate() {
-            *x = 0.5 * (s[(i, j)] + s[(j, i)]);
-        }
-    }
-    let mut v = Matrix3::<f64>::identity();
-    let norm2: f64 = a.iter().flatten().map(|x| x * x).sum();
-    for _sweep in 0..32 {
-        let off = a[0][1] * a[0][1] + a[0][2] * a[0][2] + a[1][2] * a[1][2];
-        // Stop at round-off of the matrix norm (also for the zero matrix and NaN input).
-        if off.is_nan() || off <= 1e-34 * norm2 {
-            break;
-        }
-        for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
-            let apq = a[p][q];
-            if apq == 0.0 {
-                continue;
-            }
-            let theta = (a[q][q] - a[p][p]) / (2.0 * apq);
-            // Smaller root of t^2 + 2 theta t - 1 = 0 (rotation angle below pi/4).
-            let t = if theta.abs() > 1e150 {
-                0.5 / theta
-            } else {
-                theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
-            };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let sn = t * c;
-            let r = 3 - p - q; // the third index
-            let (arp, arq) = (a[r][p], a[r][q]);
-            a[p][p] -= t * apq;
-            a[q][q] += t * apq;
-            a[p][q] = 0.0;
-            a[q][p] = 0.0;
-            let nrp = c * arp - sn * arq;
-            let nrq = sn * arp + c * arq;
-            a[r][p] = nrp;
-            a[p][r] = nrp;
-            a[r][q] = nrq;
-            a[q][r] = nrq;
-            for k in 0..3 {
-                let (vp, vq) = (v[(k, p)], v[(k, q)]);
-                v[(k, p)] = c * vp - sn * vq;
-                v[(k, q)] = sn * vp + c * vq;
-            }
-        }
-    }
-    ([a[0][0], a[1][1], a[2][2]], v)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use nalgebra::Rotation3;
-
-    /// The Jacobi decomposition reconstructs the matrix, has orthonormal eigenvectors and
-    /// the right eigenvalues, also for a repeated eigenvalue and a diagonal input (round-off
-    /// tolerances: 1e-13 relative to the largest eigenvalue).
-    #[test]
-    fn jacobi_eigen_decomposition_is_exact_to_round_off() {
-        let r = Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
-        for l in [
-            [5e3, -2e3, 1e2],
-            [-1.0, 2.0, 2.0],
-            [3.0, 3.0, 3.0],
-            [0.0, 0.0, 0.0],
-        ] {
-            for rot in [r, Matrix3::identity()] {
-                let m = rot * Matrix3::from_diagonal(&Vector3::from(l)) * rot.transpose();
-                let (e, v) = sym_eigen3(&m);
-                let scale = l.iter().fold(1e-300f64, |a, x| a.max(x.abs()));
-                let back = v * Matrix3::from_diagonal(&Vector3::from(e)) * v.transpose();
-                assert!((back - m).norm() < 1e-13 * scale, "{back} vs {m}");
-                assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-13);
-                let (mut got, mut want) = (e, l);
-                got.sort_by(f64::total_cmp);
-                want.sort_by(f64::total_cmp);
-                for k in 0..3 {
-                    assert!(
-                        (got[k] - want[k]).abs() < 1e-13 * scale,
-                        "{got:?} vs {want:?}"
-                    );
-                }
-            }
-        }
-    }
-}

@@ -13,6 +13,7 @@ use super::neighbours::sort_permutation;
 use super::particles::Particles;
 use super::watchdog::{self, WatchdogSettings};
 use super::SphError;
+pub use crate::law::rules::{StrainMemory, Tension};
 use crate::law::ConstitutiveLaw;
 
 /// How the density is obtained.
@@ -39,20 +40,6 @@ pub enum RateStress {
     TwoPass,
 }
 
-/// What the solver does with tensile stress from the law. A granular packing cannot carry
-/// tension, but Eqs. 15-20 evaluated literally give tension whenever a packing above rho_0 is
-/// stretched; left in, it makes beds arch over an open slit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Tension {
-    /// Keep the law's stress as it is.
-    Allow,
-    /// Clip tensile principal stresses to zero (compression positive: negative eigenvalues),
-    /// keeping the principal directions (default).
-    #[default]
-    Cutoff,
-}
-
 /// How the time step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -63,21 +50,6 @@ pub enum DtMode {
     Adaptive,
     /// A fixed requested step, s; checked against the limit by [`DtPolicy`].
     Fixed(f64),
-}
-
-/// What the solver keeps of a strain that grows beyond the law's fitted range.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StrainMemory {
-    /// Scale the stored strain back to the top of the fitted |E| range after every step
-    /// (direction kept): the law gives the same stress there (it clamps its argument), and a
-    /// region that is sheared without ever loosening below rho_0 (a heap's toe sliding on a
-    /// plate, a shear band) keeps a bounded memory, as a granular material at its critical
-    /// state does, instead of an Almansi strain that grows like the shear squared.
-    #[default]
-    CapAtFittedRange,
-    /// Keep the transported strain as it is (the watchdog stops runaway growth).
-    Unbounded,
 }
 
 /// What to do with a fixed dt above the stability limit.
@@ -177,6 +149,14 @@ impl Default for Settings {
 }
 
 impl Settings {
+    /// The material rules these settings ask the law to apply.
+    pub fn material_rules(&self) -> crate::law::MaterialRules {
+        crate::law::MaterialRules {
+            tension: self.tension,
+            strain_memory: self.strain_memory,
+        }
+    }
+
     /// Reject settings that cannot work, naming the field. (Negated comparisons on purpose:
     /// NaN must fail.)
     #[allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -511,7 +491,6 @@ impl<L: ConstitutiveLaw> Solver<L> {
         let cap = self.sph.rho_cap();
         let p = &self.state;
         // h decreases with density, so h_min is h at the largest density (one cube root).
-        let rho0 = law.rho_0();
         // One pass for the wave speeds, densities and accelerations (max is exact in any
         // order, so the result does not depend on the split).
         let acc = self.stepper.rates().map(|f| &f.v[..]);
@@ -519,12 +498,8 @@ impl<L: ConstitutiveLaw> Solver<L> {
             .into_par_iter()
             .map(|i| {
                 let r = p.rho[i].min(cap);
-                // The law's fastest wave at the strain it sees (zero at or below rho_0).
-                let c = if p.rho[i] <= rho0 {
-                    law.wave_speed(&Matrix3::zeros(), r)
-                } else {
-                    law.wave_speed(&p.e[i], r)
-                };
+                // The law's fastest wave at the stored state it sees.
+                let c = law.carried_wave_speed(&p.e[i], r, p.rho[i]);
                 let a = acc.and_then(|a| a.get(i)).map_or(0.0, |a| a.norm());
                 (c + p.v[i].norm(), p.rho[i], a)
             })
