@@ -250,6 +250,7 @@ pub fn initial_law(cfg: &Config, path: &std::path::Path) -> Result<YuuUmekage, C
         gravity: cfg.data.gravity,
         validity: Validity::UNBOUNDED,
         yield_cap: None,
+        plasticity: None,
     })
 }
 

@@ -8,7 +8,7 @@
 use super::family::{Coef, Family};
 use super::state::{StateEquation, StateForm};
 use super::yield_cap::{friction_angle_deg, DruckerPrager, YieldCapFit};
-use super::yuu_umekage::{LawOptions, Units, Validity, YuuUmekage};
+use super::yuu_umekage::{LawOptions, Plasticity, Units, Validity, YuuUmekage};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -157,6 +157,90 @@ impl YieldCapFile {
     }
 }
 
+/// A quantity's value, checked finite and in `unit`; errors name `path` and `field`.
+pub fn checked_quantity(
+    path: &Path,
+    field: &str,
+    q: &Quantity,
+    unit: &str,
+) -> Result<f64, LawFileError> {
+    let bad = |msg: String| LawFileError::Invalid {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        msg,
+    };
+    if !q.value.is_finite() {
+        return Err(bad(format!("value {} is not finite", q.value)));
+    }
+    if q.unit != unit {
+        return Err(bad(format!(
+            "unit '{}' is inconsistent: expected '{unit}'",
+            q.unit
+        )));
+    }
+    Ok(q.value)
+}
+
+impl StateFile {
+    /// Block for state equation `s`.
+    pub fn from_state(s: &StateEquation) -> StateFile {
+        StateFile {
+            form: s.form,
+            gamma: Quantity::new(s.gamma, "Pa"),
+            rho_0: Quantity::new(s.rho_0, "kg/m^3"),
+            rho_max: Quantity::new(s.rho_max, "kg/m^3"),
+            shape: s
+                .form
+                .has_shape()
+                .then(|| Quantity::new(s.shape, s.form.shape_unit())),
+        }
+    }
+
+    /// The state equation, units and shape checked (not its physics: `StateEquation::check`).
+    pub fn to_state(&self, path: &Path) -> Result<StateEquation, LawFileError> {
+        let q = |f: &str, v: &Quantity, u: &str| checked_quantity(path, f, v, u);
+        let s = self;
+        let shape = match (s.form.has_shape(), &s.shape) {
+            (true, Some(sh)) => q("state_equation.shape", sh, s.form.shape_unit())?,
+            (true, None) => {
+                return Err(LawFileError::Invalid {
+                    path: path.to_path_buf(),
+                    field: "state_equation.shape".into(),
+                    msg: format!("missing: form '{}' needs it", s.form.name()),
+                })
+            }
+            (false, Some(_)) => {
+                return Err(LawFileError::Invalid {
+                    path: path.to_path_buf(),
+                    field: "state_equation.shape".into(),
+                    msg: "form 'gutfraind_savage' has no shape parameter".into(),
+                })
+            }
+            (false, None) => 0.0,
+        };
+        Ok(StateEquation {
+            form: s.form,
+            gamma: q("state_equation.gamma", &s.gamma, "Pa")?,
+            rho_0: q("state_equation.rho_0", &s.rho_0, "kg/m^3")?,
+            rho_max: q("state_equation.rho_max", &s.rho_max, "kg/m^3")?,
+            shape,
+        })
+    }
+}
+
+/// The elasto-plastic reading of the Yuu & Umekage law (`law::Plasticity`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlasticityFile {
+    /// Only "elastic_strain_return".
+    pub form: String,
+    /// Density at or below which the stored strain is reset (the disconnected state), kg/m^3.
+    pub reset_density: Quantity,
+    /// Why this reading (informative).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
 /// The law file.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -182,6 +266,9 @@ pub struct LawFile {
     /// Frictional yield cap (absent in older law files: no cap, the law as printed).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub yield_cap: Option<YieldCapFile>,
+    /// Elasto-plastic reading (absent: the law as printed, strain reset at rho_0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plasticity: Option<PlasticityFile>,
     /// Fit statistics (summary of the calibration report); null for a hand-written law.
     pub fit: Option<serde_json::Value>,
     /// Provenance.
@@ -288,16 +375,7 @@ impl LawFile {
             law: "yuu_umekage".into(),
             status: status.into(),
             options: law.options,
-            state_equation: StateFile {
-                form: s.form,
-                gamma: Quantity::new(s.gamma, "Pa"),
-                rho_0: Quantity::new(s.rho_0, "kg/m^3"),
-                rho_max: Quantity::new(s.rho_max, "kg/m^3"),
-                shape: s
-                    .form
-                    .has_shape()
-                    .then(|| Quantity::new(s.shape, s.form.shape_unit())),
-            },
+            state_equation: StateFile::from_state(s),
             alpha: Quantity::new(law.alpha, alpha_unit(u)),
             coefficients,
             rate: RateFile {
@@ -308,6 +386,11 @@ impl LawFile {
             },
             validity: law.validity,
             yield_cap: law.yield_cap.map(|c| YieldCapFile::new(&c, None)),
+            plasticity: law.plasticity.map(|p| PlasticityFile {
+                form: "elastic_strain_return".into(),
+                reset_density: Quantity::new(p.reset_density, "kg/m^3"),
+                reason: None,
+            }),
             fit,
             provenance,
         }
@@ -400,30 +483,7 @@ impl LawFile {
             ));
         }
         let u = self.options.units;
-        let s = &self.state_equation;
-        let shape = match (s.form.has_shape(), &s.shape) {
-            (true, Some(sh)) => q("state_equation.shape", sh, s.form.shape_unit())?,
-            (true, None) => {
-                return Err(bad(
-                    "state_equation.shape",
-                    format!("missing: form '{}' needs it", s.form.name()),
-                ))
-            }
-            (false, Some(_)) => {
-                return Err(bad(
-                    "state_equation.shape",
-                    "form 'gutfraind_savage' has no shape parameter".into(),
-                ))
-            }
-            (false, None) => 0.0,
-        };
-        let state = StateEquation {
-            form: s.form,
-            gamma: q("state_equation.gamma", &s.gamma, "Pa")?,
-            rho_0: q("state_equation.rho_0", &s.rho_0, "kg/m^3")?,
-            rho_max: q("state_equation.rho_max", &s.rho_max, "kg/m^3")?,
-            shape,
-        };
+        let state = self.state_equation.to_state(path)?;
         let mut a = [Coef::ZERO; 6];
         for (k, ak) in a.iter_mut().enumerate() {
             let name = format!("A{}", k + 1);
@@ -495,6 +555,23 @@ impl LawFile {
                         return Err(bad("yield_cap.M", m));
                     }
                     Some(c)
+                }
+            },
+            plasticity: match &self.plasticity {
+                None => None,
+                Some(p) => {
+                    if p.form != "elastic_strain_return" {
+                        return Err(bad(
+                            "plasticity.form",
+                            format!(
+                                "unknown plasticity form '{}' (known: elastic_strain_return)",
+                                p.form
+                            ),
+                        ));
+                    }
+                    Some(Plasticity {
+                        reset_density: q("plasticity.reset_density", &p.reset_density, "kg/m^3")?,
+                    })
                 }
             },
         };

@@ -51,6 +51,7 @@ pub fn glass_200um() -> YuuUmekage {
             rate: [0.0, 100.0],
         },
         yield_cap: None,
+        plasticity: None,
     };
     // A4: the shear rows are linear in a4 and the normal rows do not depend on it, so scale a4
     // to give |S_xy|/p = tan 30deg in the design state of [`SHEAR_DESIGN`].

@@ -11,6 +11,8 @@ use tension::{clip_tension, compressive};
 pub mod family;
 pub mod file;
 pub mod handwritten;
+pub mod mu_i;
+pub mod registry;
 pub mod rules;
 pub mod state;
 pub mod tension;
@@ -19,11 +21,14 @@ pub mod yuu_umekage;
 
 pub use family::{Coef, Family};
 pub use file::{LawFile, LawFileError};
+pub use mu_i::{MuI, MuOfI};
+pub use registry::{AnyLaw, LawKind, LAW_TAGS};
 pub use rules::{MaterialRules, StrainMemory, Tension};
 pub use state::{StateEquation, StateForm};
 pub use yield_cap::{CapAction, DruckerPrager, YieldCapFit};
 pub use yuu_umekage::{
-    LawOptions, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity, YuuUmekage,
+    LawOptions, Plasticity, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity,
+    YuuUmekage,
 };
 
 /// How often an evaluation left the law's validity ranges and was clamped. Counted per

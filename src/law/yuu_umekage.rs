@@ -33,9 +33,12 @@
 //! and reflections), unless A1 = A2 and A4 = 0 (a pure pressure) with B1 = B2.
 
 use super::family::Coef;
+use super::rules::{MaterialRules, StrainMemory, Tension};
 use super::state::StateEquation;
+use super::tension::{clip_tension, compressive};
+use super::yield_cap::invariants;
 use super::yield_cap::{CapAction, DruckerPrager};
-use super::{ClampCounts, ConstitutiveLaw};
+use super::{ClampCounts, ConstitutiveLaw, StateAction};
 use nalgebra::Matrix3;
 
 /// How the strain magnitude |E| is measured (the fit and the solver must agree).
@@ -187,7 +190,27 @@ pub struct YuuUmekage {
     /// Frictional yield cap applied by [`ConstitutiveLaw::admissible`] (None: no cap). Never
     /// part of [`YuuUmekage::stress_parts`]: the fit sees the law as printed.
     pub yield_cap: Option<DruckerPrager>,
+    /// Elasto-plastic reading (None: the printed reset at rho_0 and no return). Needs the cap.
+    pub plasticity: Option<Plasticity>,
 }
+
+/// The elasto-plastic reading of the law (PHYSICS.md section 4; absent from a law file: the
+/// law as printed). The stored strain is read as the elastic part: after every step, a strain
+/// whose static stress lies beyond the yield cap has its deviator scaled (at fixed volumetric
+/// part) until the stress lies on the cap, so material that flowed keeps the stress ratio of
+/// its yield surface when it stops, instead of a strain that keeps growing while the stress
+/// is capped. The memory is reset only in the disconnected state, at or below
+/// `reset_density` (at most rho_0: between the two the law carries no stress but keeps its
+/// strain, so material that dilates slightly while it flows is frictional again as soon as
+/// it is recompressed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plasticity {
+    /// Density at or below which the stored strain is reset, kg/m^3 (<= rho_0).
+    pub reset_density: f64,
+}
+
+/// Tolerance of the return: |q - M p| / (q + M |p|) after it.
+pub const RETURN_TOLERANCE: f64 = 1e-10;
 
 /// Static stress, rate stress and the scale tau of one evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -531,6 +554,92 @@ impl YuuUmekage {
         c2.sqrt().max(cs)
     }
 
+    /// Density at or below which the stored strain is reset: rho_0 as printed, the
+    /// plasticity block's disconnected density otherwise.
+    #[inline]
+    pub fn reset_density(&self) -> f64 {
+        self.plasticity
+            .map_or(self.state.rho_0, |p| p.reset_density)
+    }
+
+    /// (q - M p) / (q + M |p|) of the static stress at strain `e` and density `rho` after the
+    /// tension cutoff (when `cutoff`): positive beyond the cone.
+    fn cap_excess(&self, e: &Matrix3<f64>, rho: f64, m: f64, cutoff: bool) -> f64 {
+        let mut cc = ClampCounts::default();
+        let mut s = self
+            .stress_parts(e, &Matrix3::zeros(), rho, &mut cc)
+            .static_stress;
+        if cutoff && !compressive(&s) {
+            s = clip_tension(&s);
+        }
+        let (p, q) = invariants(&s);
+        let scale = q + m * p.abs();
+        if scale > 0.0 {
+            (q - m * p) / scale
+        } else {
+            0.0
+        }
+    }
+
+    /// The return of the elasto-plastic reading: scale the deviator of `e` (volumetric part
+    /// kept) so that the static stress lies on the cap. Regula falsi (Illinois) on the
+    /// scaling factor in [0, 1]; true if `e` was changed. A strain whose volumetric part alone
+    /// is beyond the cap (a dilated packing: no compressive mean stress) is kept: its stress
+    /// is zero anyway. The stress ratio of the shipped options does not depend on the
+    /// density; at or below rho_0 the ratio is evaluated at the middle of the fitted density
+    /// range.
+    pub fn return_to_cap(&self, e: &mut Matrix3<f64>, rho: f64, cutoff: bool) -> bool {
+        let Some(cap) = self.yield_cap else {
+            return false;
+        };
+        let m = cap.m;
+        let r = if rho > self.state.rho_0 {
+            rho
+        } else {
+            (0.5 * (self.validity.rho_b[0] + self.validity.rho_b[1]))
+                .max(self.state.rho_0 * (1.0 + 1e-6))
+                .min(self.state.rho_cap())
+        };
+        let h1 = self.cap_excess(e, r, m, cutoff);
+        if h1 <= RETURN_TOLERANCE {
+            return false;
+        }
+        let vol = Matrix3::identity() * (e.trace() / 3.0);
+        let dv = *e - vol;
+        let h = |l: f64| self.cap_excess(&(vol + dv * l), r, m, cutoff);
+        let h0 = h(0.0);
+        if h0 >= 0.0 {
+            return false;
+        }
+        let (mut a, mut fa, mut b, mut fb) = (0.0f64, h0, 1.0f64, h1);
+        let mut side = 0i8;
+        let mut c = a;
+        for _ in 0..60 {
+            c = (a * fb - b * fa) / (fb - fa);
+            let fc = h(c);
+            if fc.abs() <= RETURN_TOLERANCE || (b - a) <= 1e-15 {
+                break;
+            }
+            if fc > 0.0 {
+                b = c;
+                fb = fc;
+                if side == -1 {
+                    fa *= 0.5;
+                }
+                side = -1;
+            } else {
+                a = c;
+                fa = fc;
+                if side == 1 {
+                    fb *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        *e = vol + dv * c;
+        true
+    }
+
     /// Copy with the validity ranges removed (for fitting and for reference evaluations).
     pub fn unbounded(&self) -> YuuUmekage {
         YuuUmekage {
@@ -549,6 +658,20 @@ impl YuuUmekage {
         }
         if let Some(m) = self.yield_cap.as_ref().and_then(|c| c.check()) {
             return Some(m);
+        }
+        if let Some(p) = &self.plasticity {
+            if self.yield_cap.is_none() {
+                return Some("plasticity needs a yield_cap to return onto".into());
+            }
+            if !(p.reset_density.is_finite()
+                && p.reset_density > 0.0
+                && p.reset_density <= self.state.rho_0)
+            {
+                return Some(format!(
+                    "plasticity.reset_density = {} must be finite, > 0 and <= rho_0 = {}",
+                    p.reset_density, self.state.rho_0
+                ));
+            }
         }
         let scalars = [
             ("alpha", self.alpha),
@@ -684,6 +807,67 @@ impl ConstitutiveLaw for YuuUmekage {
                 }
                 out
             }
+        }
+    }
+    #[inline]
+    fn carried_stress(
+        &self,
+        e: &Matrix3<f64>,
+        d: &Matrix3<f64>,
+        rho_eval: f64,
+        rho: f64,
+        rules: &MaterialRules,
+        clamps: &mut ClampCounts,
+    ) -> (Matrix3<f64>, f64) {
+        // As the trait's default, with the reset at the law's reset density.
+        let e_eff = if rho <= self.reset_density() {
+            Matrix3::zeros()
+        } else {
+            *e
+        };
+        let (mut s, c) = YuuUmekage::stress_and_wave_speed(self, &e_eff, d, rho_eval, clamps);
+        if rules.tension == Tension::Cutoff && !compressive(&s) {
+            s = clip_tension(&s);
+        }
+        (self.admissible(&s, clamps), c)
+    }
+    #[inline]
+    fn carried_wave_speed(&self, e: &Matrix3<f64>, rho_eval: f64, rho: f64) -> f64 {
+        if rho <= self.reset_density() {
+            self.tangent_wave_speed(&Matrix3::zeros(), rho_eval)
+        } else {
+            self.tangent_wave_speed(e, rho_eval)
+        }
+    }
+    #[inline]
+    fn transported(&self, e: &Matrix3<f64>, rho: f64) -> Matrix3<f64> {
+        if rho <= self.reset_density() {
+            Matrix3::zeros()
+        } else {
+            *e
+        }
+    }
+    #[inline]
+    fn project_state(
+        &self,
+        e: &mut Matrix3<f64>,
+        rho: f64,
+        _d: &Matrix3<f64>,
+        rules: &MaterialRules,
+    ) -> StateAction {
+        if rho <= self.reset_density() {
+            *e = Matrix3::zeros();
+            return StateAction::Reset;
+        }
+        let capped = rules.strain_memory == StrainMemory::CapAtFittedRange && self.cap_strain(e);
+        if self.plasticity.is_some() && self.return_to_cap(e, rho, rules.tension == Tension::Cutoff)
+        {
+            return StateAction::Returned;
+        }
+        if capped {
+            StateAction::Capped
+        } else {
+            StateAction::Kept
         }
     }
     fn rho_0(&self) -> f64 {

@@ -6,7 +6,7 @@ use super::build::{geostatic_layers, lattice_fill, uniaxial_almansi, ExitShape, 
 use super::schema::*;
 use super::{LoadedScene, SceneError};
 use crate::law::file::{sha256_file, sha256_hex, LawFileError};
-use crate::law::{ClampCounts, ConstitutiveLaw, LawFile, YuuUmekage};
+use crate::law::{AnyLaw, ClampCounts, ConstitutiveLaw};
 use crate::measure::{self, MeasureError};
 use crate::output::particles::{Frame, SeriesWriter};
 use crate::output::OutputError;
@@ -118,21 +118,21 @@ pub struct Setup {
     /// Pouring sources (name, state).
     pub pours: Vec<(String, Pour)>,
     /// The law (rate terms zeroed when `physics.rate_stress = false`).
-    pub law: YuuUmekage,
+    pub law: AnyLaw,
     /// Initial IP spacing, m.
     pub h0: f64,
     /// IP mass, kg (kg/m in 2D).
     pub m0: f64,
 }
 
-fn build_law(l: &LoadedScene) -> Result<YuuUmekage, RunError> {
-    let mut lf = LawFile::load(&l.law_path)?;
+fn build_law(l: &LoadedScene) -> Result<AnyLaw, RunError> {
+    let mut law = AnyLaw::load(&l.law_path)?;
     if !l.scene.physics.rate_stress {
-        // "Rate stress off" is the law without its rate term (Eqs. 23-24): B1 = B2 = 0.
-        lf.rate.b1.value = 0.0;
-        lf.rate.b2.value = 0.0;
+        // "Rate stress off" is the law without its rate dependence (for Yuu & Umekage:
+        // Eqs. 23-24 with B1 = B2 = 0).
+        law.without_rate_term();
     }
-    Ok(lf.to_law(&l.law_path)?)
+    Ok(law)
 }
 
 /// Build particles, boundaries and settings for a loaded scene.
@@ -306,7 +306,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
 /// rho_0, then its yield cap (a K0 compression of the shipped law lies beyond the cap), with
 /// the density capped as the solver caps it.
 fn geostatic_fill(
-    law: &YuuUmekage,
+    law: &AnyLaw,
     s: &Scene,
     name: &str,
     lat: &super::build::Lattice,
@@ -319,8 +319,9 @@ fn geostatic_fill(
     let sigma = |rho: f64| {
         let e = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, uniaxial_almansi(rho, rho0)));
         let mut cc = ClampCounts::default();
-        let st = law.stress(&e, &Matrix3::zeros(), rho, &mut cc);
-        law.admissible(&st, &mut cc)[(2, 2)]
+        let rules = Settings::default().material_rules();
+        law.carried_stress(&e, &Matrix3::zeros(), rho, rho, &rules, &mut cc)
+            .0[(2, 2)]
     };
     let mass_per_area = m0 / (lat.spacing[0] * lat.spacing[1]);
     geostatic_layers(
@@ -868,7 +869,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
     }
     let law_sha = sha256_file(&loaded.law_path).map_err(io(&loaded.law_path))?;
-    let law_status = LawFile::load(&loaded.law_path)?.status;
+    let law_status = AnyLaw::status_of(&loaded.law_path)?;
     let st = setup(loaded)?;
     let scene = st.loaded.scene.clone();
     let m0 = st.m0;
@@ -1021,7 +1022,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let mut last_draw = std::time::Instant::now();
     let mut figures: Vec<String> = vec![];
     let mut stopped_early = false;
-    let vmax = |s: &Solver<YuuUmekage>| {
+    let vmax = |s: &Solver<AnyLaw>| {
         s.particles()
             .v
             .iter()
@@ -1604,7 +1605,7 @@ fn rho_of_pour(scene: &Scene, name: &str) -> f64 {
 
 fn draw_snapshot(
     path: &Path,
-    s: &Solver<YuuUmekage>,
+    s: &Solver<AnyLaw>,
     scene: &Scene,
     h0: f64,
     t_rel: f64,

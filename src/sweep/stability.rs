@@ -14,8 +14,8 @@
 
 use super::plots::{grid, Cell};
 use super::{io, SweepError};
+use crate::law::AnyLaw;
 use crate::law::ConstitutiveLaw;
-use crate::law::YuuUmekage;
 use crate::scene::run::{setup, Setup};
 use crate::sph::{DtMode, DtPolicy, Solver, SphError};
 use nalgebra::Matrix3;
@@ -148,7 +148,7 @@ pub struct StabilityOptions {
 
 /// Volumetric elastic energy per unit mass u(rho) = integral of P/r^2 from rho_0, J/kg, by
 /// the trapezoid rule on a table (256 intervals to rho).
-fn elastic_energy(law: &YuuUmekage, rho: f64) -> f64 {
+fn elastic_energy(law: &impl ConstitutiveLaw, rho: f64) -> f64 {
     // The solver evaluates the law at most at its density clamp (0.995 rho_max by default):
     // beyond it the pressure does no further work.
     let rho = rho.min(law.rho_max() * (1.0 - crate::sph::Settings::default().rho_max_margin));
@@ -166,7 +166,7 @@ fn elastic_energy(law: &YuuUmekage, rho: f64) -> f64 {
     s * dr
 }
 
-fn energy(s: &Solver<YuuUmekage>, m0: f64, g: nalgebra::Vector3<f64>) -> f64 {
+fn energy(s: &Solver<AnyLaw>, m0: f64, g: nalgebra::Vector3<f64>) -> f64 {
     let p = s.particles();
     let law = s.law();
     (0..p.len())
