@@ -3,6 +3,7 @@
 in dem-data/README.md. Pure standard-library Python, no numpy.
 
 Usage: python3 analyze.py [runs-dir]    (default: runs/)  -> prints a Markdown summary
+(the figures of the flow*, cyc_* and rev_* runs: analyze_flow.py)
 
 Conventions: p* in cell.txt are the engine's virial pressure tensor (Pa, compression
 positive). Inertial number I = gamma_dot d / sqrt(P / rho_s) with d = 200 um and
@@ -205,6 +206,8 @@ def main():
                 sxx = mean([c["pxx"] for c in tail])
                 sinf = math.sqrt(((sxx - syy) / 2.0) ** 2 + txy ** 2) / ((sxx + syy) / 2.0)
                 fig = f"steady (gamma 0.27-0.45): P {p:.4g} Pa, sxy/syy {txy/syy:.3f}, in-plane phi_f {math.degrees(math.asin(sinf)):.1f} deg, I {i_num:.2g}"
+        elif name.startswith(("flow", "cyc_", "rev_")):
+            fig = "states a heap passes through: see analyze_flow.py"
         try:
             om, ox = overlaps(d)
         except KeyError:  # ids unreadable (early decks wrote dump-local ids with %d)

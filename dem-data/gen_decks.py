@@ -6,7 +6,8 @@ LIGGGHTS and LAMMPS decks describe the same material (see dem-data/README.md). T
 themselves are plain, self-contained engine inputs (no include files), because the ingest
 reads their computes, variables and fix print titles to identify the output columns.
 
-Usage: python3 gen_decks.py [--test]   (--test: a few hundred grains and short runs)
+Usage: python3 gen_decks.py [--test]   (--test: a few hundred grains and short runs, restarts
+in work-test/ so that a smoke test never overwrites the production restarts in work/)
 """
 import math
 import os
@@ -30,6 +31,7 @@ SKIN = 2.0e-5  # neighbour skin, 0.1 d
 N_LIG = 300 if TEST else 3000
 N_LMP_SIDE = 7 if TEST else 14  # LAMMPS grains start on an n^3 simple-cubic lattice (2744)
 SCALE = 0.02 if TEST else 1.0  # run-length scale for the quick test
+WORK = "../../work-test" if TEST else "../../work"  # restart files, seen from a run folder
 
 # print intervals of the two isotropic parents; continued runs use divisors of them
 ISO_PRINT = 20 if TEST else 500
@@ -47,6 +49,39 @@ V_MEAN = math.pi / 6.0 * sum(d**3 for d in DIAMS) / 3.0
 X_GAMMA_T = math.sqrt(2.0 * (1.0 - NU) / (2.0 - NU))
 K_ROLL = 2.25 * MU_R**2 * 550.0
 GAMMA_ROLL = 2.7e-4
+
+# ---- states a heap passes through (README "States a heap passes through") ---------------
+# Steady constant-volume plane-strain shear below and near jamming (phi_J = 0.586):
+# (phi, true rate r in 1/s, true strain). Densities between the iso restarts are reached by
+# an isotropic compression from the nearest lower restart at FLOW_PREP_RATE per axis and a
+# FLOW_RELAX relaxation at fixed cell, in the same deck.
+ISO_TAGS = ("0.55", "0.58", "0.60", "0.62")  # relaxed restarts written by iso
+FLOW_RUNS = [  # shipped (runs/)
+    ("0.55", 20.0, 0.40), ("0.55", 200.0, 0.40),  # two rates: Bagnold scaling p ~ r^2
+    ("0.56", 200.0, 0.60), ("0.565", 200.0, 0.60),
+    ("0.57", 20.0, 0.60), ("0.57", 200.0, 0.60),  # shear-jammed: p nearly independent of r
+    ("0.59", 10.0, 0.60),
+]
+# decks written but not shipped (size budget; figures quoted in the README):
+# `RUNS_DIR=runs-extra dem-data/run_all.sh flow58_r20 ...` regenerates them (into runs-extra/)
+FLOW_EXTRA = [
+    ("0.55", 2000.0, 0.40), ("0.56", 20.0, 0.60), ("0.565", 20.0, 0.60), ("0.575", 20.0, 0.60),
+    ("0.58", 20.0, 0.60), ("0.58", 200.0, 0.60), ("0.585", 20.0, 0.60),
+]
+# near and above the critical density the pressure builds up over a larger strain: 0.6,
+# where the cell is 3.3 times longer in x than in z (lz ~ 7.7 d)
+FLOW_PREP_RATE = 5.0  # 1/s per axis (the iso gas-stage rate; the steady state forgets it)
+FLOW_RELAX = 0.0025  # s at fixed cell after the compression
+# Uniaxial-strain cycle along z from the relaxed 0.60 packing: turning points of the true
+# strain eps_zz = ln(lz0/lz) (compression positive), true rate CYC_UNI_RATE.
+CYC_UNI_RATE = 2.0
+CYC_UNI_PATH = (0.03, 0.015, 0.05, 0.0)  # load, unload, reload past 0.03, unload to the start
+# Plane-strain shear cycle (x trate +r, z trate -r while eps_zz grows) of the relaxed 0.60 packing
+CYC_PS_RATE = 20.0
+CYC_PS_PATH = (0.10, 0.07, 0.20, 0.17)  # load, unload, reload past 0.10, unload
+# Shear reversal: forward to +0.15, reversed through 0 to -0.15, forward again to 0
+REV_RATE = 20.0
+REV_PATH = (0.15, -0.15, 0.0)
 
 
 def header(title, desc):
@@ -202,14 +237,14 @@ unfix ins
         s += affine(rates, -1.0)
         if tag:
             s += f"# relax at fixed cell; frame and restart of the relaxed state\nrun {relax - nprint}\n"
-            s += frame_end("lig", nprint) + f"write_restart ../../work/iso_phi{tag}.restart\n"
+            s += frame_end("lig", nprint) + f"write_restart {WORK}/iso_phi{tag}.restart\n"
     return s
 
 
 def lig_restart_head(tag, title, desc):
     return header(title, desc) + f"""
 atom_modify     map array
-read_restart    ../../work/iso_phi{tag}.restart
+read_restart    {WORK}/iso_phi{tag}.restart
 newton          off
 communicate     single vel yes
 {lig_material()}
@@ -363,7 +398,7 @@ velocity        all create 1e13 4928459 dist gaussian mom yes rot yes
         s += affine(rates, -1.0, "lmp")
         if tag:
             s += f"# relax at fixed cell; frame and restart of the relaxed state\nrun {relax - nprint}\n"
-            s += frame_end("lmp", nprint) + f"write_restart ../../work/lmp_iso_phi{tag}.restart\n"
+            s += frame_end("lmp", nprint) + f"write_restart {WORK}/lmp_iso_phi{tag}.restart\n"
     return s
 
 
@@ -376,7 +411,7 @@ def lmp_shear(name, tag, rxy, ryz, gamma):
     s = header(f"{name} (LAMMPS)", f"shear in {planes} at engineering rate {r:g}/s of the relaxed lmp_iso packing at phi {tag}, to shear strain {gamma}")
     s += f"""
 atom_modify     map array
-read_restart    ../../work/lmp_iso_phi{tag}.restart
+read_restart    {WORK}/lmp_iso_phi{tag}.restart
 comm_modify     vel yes
 {lmp_material()}
 {lmp_outputs(nprint, nprint * 20)}
@@ -398,6 +433,85 @@ comm_modify     vel yes
     return s
 
 
+# ---- states a heap passes through ---------------------------------------------------------
+def strain_path(path):
+    """legs (sign, |d eps_zz|) from 0 through the turning points of eps_zz."""
+    pts = (0.0,) + tuple(path)
+    return [(1.0 if b > a else -1.0, abs(b - a)) for a, b in zip(pts, pts[1:])]
+
+
+def legs_deck(rates_of, legs, r, nprint, what):
+    """one `fix deform` per leg of a strain path, the affine field switched at each turning
+    point (old field removed, new one added); one frame at the end of the last leg."""
+    s = ""
+    for k, (sg, de) in enumerate(legs):
+        rates = rates_of(sg)
+        n = steps(de / r, nprint)
+        s += f"\n# ---- leg {k + 1}: {what(sg)}, |d eps_zz| = {de:g} ----\n"
+        s += affine(rates, 1.0)
+        s += "fix def all deform 1 " + " ".join(f"{ax} trate {v:g}" for ax, v in zip("xyz", rates) if v) + " remap v\n"
+        if k < len(legs) - 1:
+            s += f"run {n}\nunfix def\n" + affine(rates, -1.0)
+        else:
+            s += f"run {n - nprint}\n" + frame_end("lig", nprint) + "unfix def\n"
+    return s
+
+
+def lig_flow(tag, r, eps):
+    """steady constant-volume plane-strain pure shear at phi = tag (below / near jamming)."""
+    src = max((t for t in ISO_TAGS if float(t) <= float(tag) + 1e-12), key=float)
+    rp = FLOW_PREP_RATE / SCALE
+    ns = steps(eps / r)
+    n_prep = 0
+    if src != tag:  # estimated steps of the compression and relaxation (rows budget)
+        n_prep = int(math.log(float(tag) / float(src)) / (3 * rp) / DT) + steps(FLOW_RELAX)
+    nprint = divisor_at_most(ISO_PRINT, max(ns // 300, (ns + n_prep) // 350))
+    ns = steps(eps / r, nprint)
+    name = f"flow{tag[2:]}_r{r:g}"
+    prep = f"isotropic compression from the relaxed {src} packing at {FLOW_PREP_RATE:g}/s per axis and {FLOW_RELAX * 1e3:g} ms relaxation, then " if src != tag else ""
+    s = lig_restart_head(src, f"{name} (LIGGGHTS)",
+                         f"steady shear at phi {tag}: {prep}constant-volume plane-strain pure shear x trate +{r:g}/s, z trate -{r:g}/s, y fixed, to true strain {eps}")
+    s += lig_outputs(nprint, nprint * 20)
+    if src != tag:
+        s += f"\n# ---- compress to phi {tag} at true rate {FLOW_PREP_RATE:g}/s per axis, relax at fixed cell ----\n"
+        s += f"variable nc equal round(ln({tag}/v_phi)/(3*{rp:g})/{DT:g}/{nprint})*{nprint}\n"
+        s += affine((-rp, -rp, -rp), 1.0)
+        s += f"fix def all deform 1 x trate {-rp:g} y trate {-rp:g} z trate {-rp:g} remap v\nrun ${{nc}}\nunfix def\n"
+        s += affine((-rp, -rp, -rp), -1.0)
+        s += f"run {steps(FLOW_RELAX, nprint)}\n"
+    s += f"\n# ---- shear: x trate +{r:g}/s, z trate -{r:g}/s, y fixed (constant volume); frame at full strain ----\n"
+    s += affine((r, 0, -r), 1.0)
+    s += f"fix def all deform 1 x trate {r:g} z trate {-r:g} remap v\n"
+    s += f"run {ns - nprint}\n" + frame_end("lig", nprint) + "unfix def\n"
+    return s
+
+
+def lig_cyc_uni(tag):
+    r, legs = CYC_UNI_RATE, strain_path(CYC_UNI_PATH)
+    ntot = sum(steps(de / r) for _, de in legs)
+    nprint = divisor_at_most(ISO_PRINT, ntot // 400)
+    pts = " -> ".join(f"{e:g}" for e in (0.0,) + CYC_UNI_PATH)
+    s = lig_restart_head(tag, f"cyc_uni{tag[2:]} (LIGGGHTS)",
+                         f"uniaxial-strain cycle along z from the relaxed iso packing at phi {tag}, true rate {r:g}/s, eps_zz {pts} (true strain, compression positive)")
+    s += lig_outputs(nprint, nprint * 20)
+    s += legs_deck(lambda sg: (0.0, 0.0, -sg * r), legs, r, nprint,
+                   lambda sg: f"z trate {-sg * r:g}/s ({'load' if sg > 0 else 'unload'}), x and y fixed")
+    return s
+
+
+def lig_ps_path(name, tag, r, path, desc):
+    legs = strain_path(path)
+    ntot = sum(steps(de / r) for _, de in legs)
+    nprint = divisor_at_most(ISO_PRINT, ntot // 550)
+    pts = " -> ".join(f"{e:g}" for e in (0.0,) + tuple(path))
+    s = lig_restart_head(tag, f"{name} (LIGGGHTS)",
+                         f"{desc} of the relaxed iso packing at phi {tag}: constant-volume plane-strain pure shear at true rate {r:g}/s (x trate +r, z trate -r while eps_zz grows; signs swapped on the way back), y fixed, eps_zz {pts}")
+    s += lig_outputs(nprint, nprint * 20)
+    s += legs_deck(lambda sg: (sg * r, 0.0, -sg * r), legs, r, nprint,
+                   lambda sg: f"x trate {sg * r:g}/s, z trate {-sg * r:g}/s ({'forward' if sg > 0 else 'reversed'})")
+    return s
+
+
 RUNS = {}
 
 
@@ -413,6 +527,12 @@ def build():
         RUNS[f"lmp_ss60_r{r:g}"] = lmp_shear(f"lmp_ss60_r{r:g}", "0.60", r, 0.0, 0.45)
     for r in (5.0, 500.0):  # two-plane shear, quasi-static and rate-dependent
         RUNS[f"lmp_tp60_r{r:g}"] = lmp_shear(f"lmp_tp60_r{r:g}", "0.60", r, r, 0.45)
+    # states a heap passes through (names outside the calibration globs iso, uni*, ps*, lmp_*)
+    for tag, r, eps in FLOW_RUNS + FLOW_EXTRA:
+        RUNS[f"flow{tag[2:]}_r{r:g}"] = lig_flow(tag, r, eps)
+    RUNS["cyc_uni60"] = lig_cyc_uni("0.60")
+    RUNS[f"cyc_ps60_r{CYC_PS_RATE:g}"] = lig_ps_path(f"cyc_ps60_r{CYC_PS_RATE:g}", "0.60", CYC_PS_RATE, CYC_PS_PATH, "plane-strain shear cycle")
+    RUNS[f"rev_ps60_r{REV_RATE:g}"] = lig_ps_path(f"rev_ps60_r{REV_RATE:g}", "0.60", REV_RATE, REV_PATH, "shear reversal")
 
 
 if __name__ == "__main__":

@@ -5,19 +5,28 @@
 #   dem-data/run_all.sh                 all runs, in dependency order
 #   dem-data/run_all.sh iso uni55 ...   only these runs (their restart parents must exist)
 #   TEST=1 dem-data/run_all.sh          a few hundred grains, short runs, into runs-test/
+#   RUNS_DIR=runs-extra dem-data/run_all.sh flow58_r20 ...   runs not shipped (README), elsewhere
 #
-# Restart files (binary, not shipped) go to dem-data/work/; timings to timings.tsv.
+# Restart files (binary, not shipped) go to dem-data/work/ (work-test/ for TEST=1); timings to
+# timings.tsv. Every run after iso / lmp_iso continues one of their restarts.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 cd "$HERE"
 NICE="${NICE:-5}"
 if [ "${TEST:-0}" = 1 ]; then
-  python3 gen_decks.py --test >/dev/null; DECKS=decks-test; RUNS=runs-test; TIMES=timings-test.tsv
+  python3 gen_decks.py --test >/dev/null; DECKS=decks-test; RUNS=runs-test; TIMES=timings-test.tsv; WORK=work-test
 else
-  python3 gen_decks.py >/dev/null; DECKS=decks; RUNS=runs; TIMES=timings.tsv
+  python3 gen_decks.py >/dev/null; DECKS=decks; RUNS="${RUNS_DIR:-runs}"; TIMES=timings.tsv; WORK=work
+  [ "$RUNS" = runs ] || TIMES="timings-$RUNS.tsv"
 fi
-mkdir -p work "$RUNS"
+mkdir -p "$WORK" "$RUNS"
 ALL="iso uni55 uni58 uni60 ps60_r2 ps60_r20 ps60_r200 ps60_r2000 ps62_r2 ps62_r20 ps62_r200 ps62_r2000 lmp_iso lmp_ss60_r5 lmp_ss60_r50 lmp_ss60_r500 lmp_ss60_r5000 lmp_tp60_r5 lmp_tp60_r500"
+# states a heap passes through (README): steady shear below/near jamming, cycles, reversal
+ALL="$ALL flow55_r20 flow55_r200 flow56_r200 flow565_r200 flow57_r20 flow57_r200 flow59_r10"
+ALL="$ALL cyc_uni60 cyc_ps60_r20 rev_ps60_r20"
+# decks written but not shipped (size budget; figures in the README), run with
+#   RUNS_DIR=runs-extra dem-data/run_all.sh flow55_r2000 flow56_r20 flow565_r20 flow575_r20 \
+#     flow58_r20 flow58_r200 flow585_r20
 LIST="${*:-$ALL}"
 TRIM_LAST="ps60_r2 ps60_r20 ps62_r2 ps62_r20 lmp_ss60_r5 lmp_tp60_r5"
 [ -f "$TIMES" ] || printf 'run\tengine\twall_s\tsteps\tatoms\tdate_utc\n' > "$TIMES"

@@ -328,6 +328,21 @@ pub struct YieldCapConfig {
     pub quantile: f64,
 }
 
+/// The elasto-plastic reading of the fitted law (`law::Plasticity`): not fitted, written into
+/// the law file with the fitted coefficients. Needs `[yield_cap]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlasticityConfig {
+    /// Only "elastic_strain_return".
+    pub form: String,
+    /// Solid fraction at or below which the stored strain is reset (the disconnected
+    /// state); the density is this times `data.particle_density`.
+    pub reset_packing: f64,
+    /// Why (copied into the law file).
+    #[serde(default)]
+    pub reason: Option<String>,
+}
+
 /// The whole calibration config.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -355,6 +370,9 @@ pub struct Config {
     /// Frictional yield cap fitted from the samples (absent: no cap).
     #[serde(default)]
     pub yield_cap: Option<YieldCapConfig>,
+    /// Elasto-plastic reading (absent: the law as printed).
+    #[serde(default)]
+    pub plasticity: Option<PlasticityConfig>,
 }
 
 /// Config errors.

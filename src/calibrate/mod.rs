@@ -19,6 +19,7 @@ pub mod bench;
 pub mod config;
 pub mod fit;
 pub mod lm;
+pub mod mu_i;
 pub mod predict;
 pub mod report;
 pub mod reref;
@@ -888,6 +889,36 @@ pub fn fit_samples(
         }
         None => None,
     };
+    if let Some(pc) = &cfg.plasticity {
+        let bad = |field: &str, msg: String| config::ConfigError::Invalid {
+            path: cfg_path.to_path_buf(),
+            key: format!("plasticity.{field}"),
+            msg,
+        };
+        if pc.form != "elastic_strain_return" {
+            return Err(bad(
+                "form",
+                format!("'{}': known forms: elastic_strain_return", pc.form),
+            )
+            .into());
+        }
+        if cfg.yield_cap.is_none() {
+            return Err(bad("form", "needs a [yield_cap] block to return onto".into()).into());
+        }
+        let rd = pc.reset_packing * cfg.data.particle_density;
+        if !(pc.reset_packing.is_finite() && pc.reset_packing > 0.0 && rd <= law_out.state.rho_0) {
+            return Err(bad(
+                "reset_packing",
+                format!(
+                    "{} must be > 0 and at most the fitted jamming packing {:.4}",
+                    pc.reset_packing,
+                    law_out.state.rho_0 / cfg.data.particle_density
+                ),
+            )
+            .into());
+        }
+        law_out.plasticity = Some(crate::law::Plasticity { reset_density: rd });
+    }
     let mut warnings = Vec::new();
     if singular.0 < 1e-6 {
         warnings.push(format!(
@@ -973,6 +1004,12 @@ pub fn run_fit(
         path: config_path.to_path_buf(),
         cause,
     })?;
+    // The law a config fits: `law = "mu_i"` at its top selects the mu(I) comparator.
+    if let Ok(v) = text.parse::<toml::Table>() {
+        if v.get("law").and_then(|x| x.as_str()) == Some("mu_i") {
+            return mu_i::run_fit(config_path, &text, out);
+        }
+    }
     let cfg = Config::parse(&text, config_path)?;
     let base = config_path.parent().unwrap_or(std::path::Path::new("."));
     let mut samples = Vec::new();
@@ -1024,6 +1061,9 @@ pub fn run_fit(
         .law
         .yield_cap
         .map(|c| crate::law::file::YieldCapFile::new(&c, outcome.yield_cap_fit.clone()));
+    if let (Some(p), Some(pc)) = (lf.plasticity.as_mut(), cfg.plasticity.as_ref()) {
+        p.reason = pc.reason.clone();
+    }
     lf.save(out)?;
     let mut msg = outcome.report.text_summary();
     if let (Some(c), Some(f)) = (&outcome.law.yield_cap, &outcome.yield_cap_fit) {
