@@ -53,7 +53,9 @@ impl LawKind for MuI {
 
 macro_rules! laws {
     ($($variant:ident($ty:ty)),* $(,)?) => {
-        /// Any registered law, as loaded from a tagged law file.
+        /// Any registered law, as loaded from a tagged law file. Held by value (one per
+        /// solver): boxing the large variant would add an indirection to every evaluation.
+        #[allow(clippy::large_enum_variant)]
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub enum AnyLaw {
             $(

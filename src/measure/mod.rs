@@ -13,7 +13,7 @@ mod stream;
 pub use discharge::{steady_discharge_rate, DischargeRate};
 pub use fit::{linear_fit, LineFit};
 pub use pile::{plate_stress_profile, PlateProfile, StressBin};
-pub use repose::{free_surface, repose_angle, ReposeAngle, SurfacePoint};
+pub use repose::{free_surface, heap_flanks, repose_angle, ReposeAngle, SurfacePoint};
 pub use stream::{mean_stream, stream_width, StreamSlice};
 
 /// Errors from a measurement that has too little data to mean anything.

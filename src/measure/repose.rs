@@ -93,6 +93,31 @@ pub fn repose_angle(
     })
 }
 
+/// Both flanks of a single heap standing on [x0, x1]: the surface is split at its crest (the
+/// highest point) and each side fitted by [`repose_angle`] over `[lo, hi]` of its height range.
+/// Returns (left flank, right flank, crest x, crest height z).
+pub fn heap_flanks(
+    surface: &[SurfacePoint],
+    x0: f64,
+    x1: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<(ReposeAngle, ReposeAngle, f64, f64), MeasureError> {
+    let crest = surface
+        .iter()
+        .filter(|p| p.x >= x0 && p.x <= x1)
+        .max_by(|a, b| a.z.total_cmp(&b.z))
+        .copied()
+        .ok_or(MeasureError::TooFewPoints {
+            what: "heap crest",
+            need: 1,
+            got: 0,
+        })?;
+    let left = repose_angle(surface, x0, crest.x, lo, hi)?;
+    let right = repose_angle(surface, crest.x, x1, lo, hi)?;
+    Ok((left, right, crest.x, crest.z))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,6 +145,26 @@ mod tests {
             "{a:?}"
         );
         assert!(a.stderr_deg < 1.0);
+    }
+
+    /// A symmetric triangular heap of 26 degrees on [-0.05, 0.05]: both flanks recovered to
+    /// round-off (the surface points lie exactly on the lines), crest at the centre.
+    #[test]
+    fn heap_flanks_of_a_triangle() {
+        let t = 26f64.to_radians().tan();
+        let s: Vec<SurfacePoint> = (0..101)
+            .map(|k| {
+                let x = -0.05 + 0.001 * k as f64;
+                SurfacePoint {
+                    x,
+                    z: (0.05 - x.abs()) * t,
+                }
+            })
+            .collect();
+        let (l, r, xc, zc) = heap_flanks(&s, -0.05, 0.05, 0.2, 0.8).unwrap();
+        assert!(xc.abs() < 1e-12 && (zc - 0.05 * t).abs() < 1e-12);
+        assert!((l.angle_deg - 26.0).abs() < 1e-9 && (r.angle_deg - 26.0).abs() < 1e-9);
+        assert!(l.slope > 0.0 && r.slope < 0.0);
     }
 
     #[test]

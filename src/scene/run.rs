@@ -406,7 +406,9 @@ fn build_walls(s: &Scene, h0: f64) -> Result<Boundaries, RunError> {
         .collect();
     for (name, p) in &s.geometry {
         match p {
-            Part::Box { min, max, friction } => {
+            Part::Box {
+                min, max, friction, ..
+            } => {
                 let (a, c) = (si3(min), si3(max));
                 let m = 0.5 * (a + c);
                 let half = 0.5 * (c - a);
@@ -1044,7 +1046,18 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         solver.set_damping(stg.damping_time.map_or(0.0, |t| 1.0 / t.si))?;
         if !rs.stage_started {
             for g in &stg.open {
-                if !solver.set_wall_enabled(g, false) {
+                // A gated box opens by losing its side walls (those it built).
+                let names: Vec<String> = match scene.geometry.get(g) {
+                    Some(crate::scene::schema::Part::Box { gate: true, .. }) => {
+                        ["x-", "x+", "y-", "y+"]
+                            .iter()
+                            .map(|sfx| format!("{g}.{sfx}"))
+                            .filter(|n| solver.boundaries().walls.iter().any(|w| &w.name == n))
+                            .collect()
+                    }
+                    _ => vec![g.clone()],
+                };
+                if names.is_empty() || !names.iter().all(|n| solver.set_wall_enabled(n, false)) {
                     return Err(RunError::Unsupported {
                         key: format!("stages.{}.open", stg.name),
                         msg: format!("no wall named '{g}' was built"),
@@ -1481,6 +1494,101 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             )?;
             figures.push(f.display().to_string());
         }
+    }
+    // A released block: the heap left on the floor of each gated box (fixed-base repose
+    // test), its surface profile (CSV) and both flanks (fits over 20-80 % of the height each
+    // side of the crest, as dem-data/heap/reduce_heap.py does for the DEM heap).
+    for (gname, part) in &scene.geometry {
+        let crate::scene::schema::Part::Box {
+            min,
+            max,
+            gate: true,
+            ..
+        } = part
+        else {
+            continue;
+        };
+        let (a, c) = (si3(min), si3(max));
+        let p = solver.particles();
+        let v_rest = REST_SPEED_FACTOR * (9.81 * h0).sqrt();
+        let pts: Vec<(f64, f64)> = (0..p.len())
+            .filter(|&k| p.v[k].norm() < v_rest && p.x[k].z >= a.z)
+            .filter(|&k| p.x[k].x >= a.x && p.x[k].x <= c.x)
+            .map(|k| (p.x[k].x, p.x[k].z + 0.5 * h0))
+            .collect();
+        let surf = measure::free_surface(&pts, a.x, c.x, h0);
+        let csv_path = out.join(format!("heap-{gname}-profile.csv"));
+        let mut csv = String::from("x_m,z_surface_m\n");
+        for q in &surf {
+            csv.push_str(&format!("{},{}\n", q.x, q.z - a.z));
+        }
+        std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
+        let mass_on = pts.len() as f64 * m0;
+        let mut h = json!({"profile_csv": csv_path.display().to_string(),
+            "surface": "top of the resting IPs: centre + h0/2, above the floor",
+            "mass_on_floor_kg": mass_on, "rest_speed_m_per_s": v_rest});
+        match measure::heap_flanks(&surf, a.x, c.x, 0.2, 0.8) {
+            Ok((l, r, xc, zc)) => {
+                h["left"] = json!(l);
+                h["right"] = json!(r);
+                h["angle_deg"] = json!(0.5 * (l.angle_deg + r.angle_deg));
+                h["angle_stderr_deg"] =
+                    json!(0.5 * (l.stderr_deg.powi(2) + r.stderr_deg.powi(2)).sqrt());
+                h["crest_x_m"] = json!(xc);
+                h["height_m"] = json!(zc - a.z);
+                if !opts.no_figures {
+                    let f = out.join(format!("heap-{gname}.png"));
+                    let sp: Vec<(f64, f64)> = surf
+                        .iter()
+                        .map(|q| (q.x * 1e3, (q.z - a.z) * 1e3))
+                        .collect();
+                    let line = |fit: &measure::ReposeAngle| -> Vec<(f64, f64)> {
+                        let sel: Vec<&measure::SurfacePoint> = surf
+                            .iter()
+                            .filter(|q| q.x >= fit.x_range.0 && q.x <= fit.x_range.1)
+                            .collect();
+                        let n = sel.len().max(1) as f64;
+                        let mx = sel.iter().map(|q| q.x).sum::<f64>() / n;
+                        let mz = sel.iter().map(|q| q.z - a.z).sum::<f64>() / n;
+                        [fit.x_range.0, fit.x_range.1]
+                            .iter()
+                            .map(|&x| (x * 1e3, (mz + fit.slope * (x - mx)) * 1e3))
+                            .collect()
+                    };
+                    let (ll, lr) = (line(&l), line(&r));
+                    let (tl, tr) = (
+                        format!("left {:.1}±{:.1}°", l.angle_deg, l.stderr_deg),
+                        format!("right {:.1}±{:.1}°", r.angle_deg, r.stderr_deg),
+                    );
+                    plot::line_plot(
+                        &f,
+                        &format!("heap on {gname}: surface and flank fits"),
+                        "x [mm]",
+                        "z [mm]",
+                        &[
+                            Series {
+                                label: "surface",
+                                points: &sp,
+                                markers: true,
+                            },
+                            Series {
+                                label: &tl,
+                                points: &ll,
+                                markers: false,
+                            },
+                            Series {
+                                label: &tr,
+                                points: &lr,
+                                markers: false,
+                            },
+                        ],
+                    )?;
+                    figures.push(f.display().to_string());
+                }
+            }
+            Err(e) => h["error"] = json!(e.to_string()),
+        }
+        summary["heaps"][gname] = h;
     }
     // Pile measurements on the first plate.
     if let Some((pname, c, rp)) = first_plate(&scene) {

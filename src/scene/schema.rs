@@ -130,6 +130,8 @@ fn default_gravity() -> [f64; 3] {
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Part {
     /// An open-topped rectangular container (side walls and a floor) occupying [min, max].
+    /// With `gate`, a stage that opens it removes its side walls at once and keeps its floor
+    /// (a released block: the fixed-base repose test; material flows off the floor's edges).
     Box {
         /// Lower corner.
         min: [Length; 3],
@@ -138,6 +140,9 @@ pub enum Part {
         /// Wall friction.
         #[serde(default)]
         friction: f64,
+        /// Side walls removed by a stage's `open`.
+        #[serde(default)]
+        gate: bool,
     },
     /// A horizontal floor at height `z` spanning [x_min, x_max] with a slit of `width` centred
     /// at `center` (full depth). With `gate`, the slit is closed until a stage opens it.

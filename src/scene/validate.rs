@@ -289,6 +289,7 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 s.geometry.get(g),
                 Some(Part::SlitFloor { gate: true, .. })
                     | Some(Part::OrificeFloor { gate: true, .. })
+                    | Some(Part::Box { gate: true, .. })
             );
             if !gated {
                 return Err(bad(

@@ -1,0 +1,268 @@
+//! The pluggable law boundary and the laws that carry arrested states: the Yuu & Umekage
+//! elastic-strain return (`law::Plasticity`), the mu(I) comparator (`law::mu_i`), the
+//! registry of tagged law files, and a released 2D block that must stand as a heap.
+
+use grainsph::law::tension::{clip_tension, compressive};
+use grainsph::law::yield_cap::invariants;
+use grainsph::law::{
+    AnyLaw, ClampCounts, ConstitutiveLaw, LawFile, MaterialRules, Plasticity, StateAction,
+    YuuUmekage,
+};
+use grainsph::scene::run::{run, RunOptions};
+use nalgebra::Matrix3;
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn shipped() -> YuuUmekage {
+    LawFile::load_law(&root().join("calibration/glass-200um.json")).unwrap()
+}
+
+/// Deterministic uniform numbers in [-1, 1) (a 64-bit LCG).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+    fn sym(&mut self, scale: f64, bias: f64) -> Matrix3<f64> {
+        let mut m = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let v = scale * self.next() + if i == j { bias } else { 0.0 };
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        m
+    }
+}
+
+/// Without the new options the law is the printed one bitwise: the carried stress, wave
+/// speed, transport and projection of the shipped file equal the rule written out by hand
+/// (reset at rho_0, law, tension cutoff, cap), through the registry too.
+#[test]
+fn printed_law_is_unchanged_bitwise_without_the_new_options() {
+    let law = shipped();
+    assert!(law.plasticity.is_none());
+    let any = AnyLaw::load(&root().join("calibration/glass-200um.json")).unwrap();
+    assert_eq!(any.tag(), "yuu_umekage");
+    let rules = MaterialRules::default();
+    let mut g = Lcg(11);
+    for k in 0..4000 {
+        let e = g.sym(0.05, -0.01);
+        let d = g.sym(20.0, 0.0);
+        let rho = 1440.0 + 120.0 * (0.5 + 0.5 * g.next());
+        let mut c1 = ClampCounts::default();
+        let e_eff = if rho <= law.state.rho_0 {
+            Matrix3::zeros()
+        } else {
+            e
+        };
+        let (mut s, c) = law.stress_and_wave_speed(&e_eff, &d, rho, &mut c1);
+        if !compressive(&s) {
+            s = clip_tension(&s);
+        }
+        let s = law.admissible(&s, &mut c1);
+        let mut c2 = ClampCounts::default();
+        let (s2, cw2) = any.carried_stress(&e, &d, rho, rho, &rules, &mut c2);
+        assert_eq!(s, s2, "sample {k}");
+        assert_eq!(c, cw2);
+        assert_eq!(c1, c2);
+        assert_eq!(any.transported(&e, rho), e_eff);
+        let (mut ea, mut eb) = (e, e);
+        let act = any.project_state(&mut ea, rho, &d, &rules);
+        if rho <= law.state.rho_0 {
+            eb = Matrix3::zeros();
+            assert_eq!(act, StateAction::Reset);
+        } else {
+            law.cap_strain(&mut eb);
+        }
+        assert_eq!(ea, eb);
+    }
+}
+
+fn plastic() -> YuuUmekage {
+    let mut l = shipped();
+    l.plasticity = Some(Plasticity {
+        reset_density: 0.55 * 2500.0,
+    });
+    l
+}
+
+/// The return puts the stress of the stored strain on the cap (q = M p to 1e-8 relative) and
+/// keeps the volumetric part of the strain; a strain inside the cap is untouched bitwise; the
+/// carried stress of a returned strain is its law stress (the cap no longer acts).
+#[test]
+fn the_return_keeps_stress_on_the_cap_and_the_strain_consistent_with_it() {
+    let law = plastic();
+    let m = law.yield_cap.unwrap().m;
+    let rules = MaterialRules::default();
+    let mut g = Lcg(5);
+    let (mut returned, mut kept) = (0, 0);
+    for _ in 0..2000 {
+        // Compressed (volumetric strain negative in the tension-positive Almansi tensor)
+        // plus a shear of either sense.
+        let e = g.sym(0.03, -0.02);
+        let rho = 1480.0 + 80.0 * (0.5 + 0.5 * g.next());
+        let mut cc = ClampCounts::default();
+        let before = law.stress(&e, &Matrix3::zeros(), rho, &mut cc);
+        let mut e2 = e;
+        let act = law.project_state(&mut e2, rho, &Matrix3::zeros(), &rules);
+        assert!((e2.trace() - e.trace()).abs() < 1e-15);
+        let mut s = law.stress(&e2, &Matrix3::zeros(), rho, &mut cc);
+        if !compressive(&s) {
+            s = clip_tension(&s);
+        }
+        let (p, q) = invariants(&s);
+        match act {
+            StateAction::Returned => {
+                returned += 1;
+                assert!(p > 0.0);
+                assert!(
+                    (q - m * p).abs() <= 1e-8 * (q + m * p),
+                    "q/p = {} vs M = {m}",
+                    q / p
+                );
+                let mut c2 = ClampCounts::default();
+                let (sc, _) = law.carried_stress(&e2, &Matrix3::zeros(), rho, rho, &rules, &mut c2);
+                assert!((sc - s).norm() <= 1e-6 * s.norm());
+            }
+            StateAction::Kept | StateAction::Capped => {
+                kept += 1;
+                let (p0, q0) = invariants(&if compressive(&before) {
+                    before
+                } else {
+                    clip_tension(&before)
+                });
+                if act == StateAction::Kept {
+                    assert_eq!(e2, e);
+                    // Beyond the cap only where no strain on the ray carries a stress on it:
+                    // the volumetric part alone carries no compression (the documented case
+                    // of `return_to_cap`; the solver's cap then scales the stress).
+                    let vol = Matrix3::identity() * (e.trace() / 3.0);
+                    let sv = law.stress(&vol, &Matrix3::zeros(), rho, &mut cc);
+                    let pv = invariants(&clip_tension(&sv)).0;
+                    assert!(
+                        q0 <= m * p0 * (1.0 + 1e-9) || p0 <= 0.0 || pv <= 0.0,
+                        "kept beyond the cap: q/p {} > M {m}, volumetric p {pv}",
+                        q0 / p0
+                    );
+                }
+            }
+            StateAction::Reset => panic!("rho {rho} is above the reset density"),
+        }
+    }
+    assert!(
+        returned > 50 && kept > 50,
+        "{returned} returned, {kept} kept"
+    );
+}
+
+/// The return commutes with the symmetries of the law itself (the cubic group: the lab-frame
+/// Yuu & Umekage law is invariant under axis permutations, not under every rotation), and
+/// the memory survives between the reset density and rho_0 (no stress there, no reset).
+#[test]
+fn the_return_commutes_with_the_laws_symmetry_and_memory_survives_below_rho_0() {
+    let law = plastic();
+    let rules = MaterialRules::default();
+    let perm = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0);
+    let mut g = Lcg(9);
+    for _ in 0..500 {
+        let e = g.sym(0.03, -0.02);
+        let rho = 1500.0;
+        let (mut a, mut b) = (e, perm * e * perm.transpose());
+        law.project_state(&mut a, rho, &Matrix3::zeros(), &rules);
+        law.project_state(&mut b, rho, &Matrix3::zeros(), &rules);
+        assert!((perm * a * perm.transpose() - b).norm() <= 1e-9 * e.norm());
+    }
+    let e = Matrix3::new(-0.01, 0.004, 0.0, 0.004, -0.01, 0.0, 0.0, 0.0, -0.01);
+    let mut e2 = e;
+    let rho = 0.5 * (law.state.rho_0 + 0.55 * 2500.0);
+    assert_eq!(
+        law.project_state(&mut e2, rho, &Matrix3::zeros(), &rules),
+        StateAction::Kept
+    );
+    assert_eq!(e2, e);
+    let mut cc = ClampCounts::default();
+    let (s, _) = law.carried_stress(&e, &Matrix3::zeros(), rho, rho, &rules, &mut cc);
+    assert_eq!(s, Matrix3::zeros());
+    assert_eq!(law.transported(&e, rho), e);
+}
+
+/// Tagged law files: the mu(I) file loads through the registry, an unknown tag names the
+/// known ones, and a law file round-trips.
+#[test]
+fn tagged_law_files_select_their_law() {
+    let p = root().join("calibration/glass-200um-mu-i.json");
+    let any = AnyLaw::load(&p).unwrap();
+    assert_eq!(any.tag(), "mu_i");
+    let text = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("\"law\": \"mu_i\"", "\"law\": \"nonesuch\"");
+    let e = AnyLaw::parse(&text, Path::new("x.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("nonesuch") && e.contains("yuu_umekage") && e.contains("mu_i"),
+        "{e}"
+    );
+    let bad = std::fs::read_to_string(&p)
+        .unwrap()
+        .replace("\"unit\": \"m\"", "\"unit\": \"mm\"");
+    let e = AnyLaw::parse(&bad, Path::new("x.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("grain_diameter") && e.contains("mm"), "{e}");
+}
+
+fn heap(law: &Path, tag: &str) -> serde_json::Value {
+    let out = std::env::temp_dir().join(format!("grainsph-heap-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = RunOptions {
+        scene: Some(root().join("examples/heap-2d.toml")),
+        law: Some(law.to_path_buf()),
+        out: out.clone(),
+        overrides: vec![
+            "resolution.h0=\"4 mm\"".into(),
+            "stages.release.duration=\"0.6 s\"".into(),
+        ],
+        quiet: true,
+        no_figures: true,
+        ..Default::default()
+    };
+    run(&o).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    s
+}
+
+/// A released 2D block on a plate (the DEM heap's geometry at h0 = 4 mm, a few seconds)
+/// stands as a heap at the mu(I) law's own angle: within 6 degrees of its plane-strain
+/// friction angle asin(mu_s / sqrt 3) (the band covers the resolution: 5 IPs across the
+/// heap's height, the flank fit's standard error is 2-3 degrees).
+#[test]
+fn a_released_block_stands_at_the_mu_i_laws_angle() {
+    let p = root().join("calibration/glass-200um-mu-i.json");
+    let AnyLaw::MuI(l) = AnyLaw::load(&p).unwrap() else {
+        panic!("not a mu(I) law")
+    };
+    let own = (l.friction.mu_s / 3f64.sqrt()).asin().to_degrees();
+    let s = heap(&p, "mui");
+    let h = &s["heaps"]["block"];
+    let a = h["angle_deg"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (a - own).abs() < 6.0,
+        "heap {a} deg vs the law's {own} deg: {h}"
+    );
+    // Material flowed off the plate's edges and the balance stays exact.
+    let m = &s["mass_kg"];
+    assert!(m["out"].as_f64().unwrap() > 0.0 && m["in_domain"].as_f64().unwrap() > 0.0);
+    assert!(m["balance_error"].as_f64().unwrap().abs() < 1e-12);
+}
