@@ -341,6 +341,68 @@ fn stats(y: &[f64], f: &[f64]) -> serde_json::Value {
     })
 }
 
+/// Fraction of a run's largest component RMS (DEM) below which a component counts as not
+/// loaded: its R^2 would measure noise around zero.
+pub const LOADED_FRACTION: f64 = 0.1;
+
+/// The law's stress along one DEM run: the stored elastic strain integrated from zero at the
+/// run's first sample with the DEM's rate of deformation (trapezoid in time; the spin is left
+/// out: at elastic strains of ~1 % its terms are ~1 % of d), returned onto q/p = mu(I) after
+/// every sample interval, p = P(rho). Returns the predicted stresses.
+pub fn predict_run(law: &MuI, run: &[&Sample], level: f64) -> Vec<Matrix3<f64>> {
+    let rules = crate::law::MaterialRules::default();
+    let mut e = Matrix3::zeros();
+    let mut out = Vec::with_capacity(run.len());
+    let mut cc = crate::law::ClampCounts::default();
+    for (k, s) in run.iter().enumerate() {
+        if k > 0 {
+            let a = run[k - 1];
+            let dt = s.time - a.time;
+            if dt > 0.0 {
+                e += (a.d + s.d) * (0.5 * dt);
+            }
+        }
+        use crate::law::ConstitutiveLaw;
+        law.project_state(&mut e, s.rho_b, &s.d, &rules);
+        out.push(law.stress(&e, &s.d, s.rho_b, &mut cc) / level);
+    }
+    out
+}
+
+/// Per-component statistics of predictions `f` against DEM stresses `y` of one run: R^2 and
+/// RMSE per component (xx yy zz xy yz zx), whether it is loaded (DEM RMS at least
+/// [`LOADED_FRACTION`] of the largest), and the smallest R^2 over the loaded ones.
+pub fn component_stats(y: &[Matrix3<f64>], f: &[Matrix3<f64>]) -> serde_json::Value {
+    let comp = crate::samples::VOIGT_PAIRS;
+    let n = y.len().max(1) as f64;
+    let mut r2 = [f64::NAN; 6];
+    let mut rmse = [0.0; 6];
+    let mut rms = [0.0; 6];
+    for (c, &(i, j)) in comp.iter().enumerate() {
+        let m = y.iter().map(|s| s[(i, j)]).sum::<f64>() / n;
+        let sst: f64 = y.iter().map(|s| (s[(i, j)] - m).powi(2)).sum();
+        let sse: f64 = y
+            .iter()
+            .zip(f)
+            .map(|(a, b)| (a[(i, j)] - b[(i, j)]).powi(2))
+            .sum();
+        rms[c] = (y.iter().map(|s| s[(i, j)].powi(2)).sum::<f64>() / n).sqrt();
+        rmse[c] = (sse / n).sqrt();
+        r2[c] = if sst > 0.0 { 1.0 - sse / sst } else { f64::NAN };
+    }
+    let top = rms.iter().fold(0.0f64, |a, &b| a.max(b));
+    let loaded: Vec<bool> = rms
+        .iter()
+        .map(|&r| r >= LOADED_FRACTION * top && r > 0.0)
+        .collect();
+    let min_loaded = (0..6)
+        .filter(|&c| loaded[c])
+        .map(|c| r2[c])
+        .fold(f64::INFINITY, f64::min);
+    serde_json::json!({"samples": y.len(), "r2": r2, "rmse_pa": rmse, "rms_dem_pa": rms,
+        "loaded": loaded, "min_r2_loaded": min_loaded})
+}
+
 /// Fit the mu(I) law from `samples` per `cfg`; returns the law and its report.
 pub fn fit(
     cfg: &MuIConfig,
@@ -413,7 +475,18 @@ pub fn fit(
         let f: Vec<f64> = set.iter().map(|s| friction.mu(s.i)).collect();
         serde_json::json!({"q_over_p": stats(&y, &f), "runs": m})
     };
+    // The law along every run's own path, per component.
+    let mut paths = serde_json::Map::new();
+    for (run, v) in &runs {
+        let lv = level(cfg, run);
+        let f = predict_run(&law, v, lv);
+        let y: Vec<Matrix3<f64>> = v.iter().map(|s| s.s).collect();
+        let mut st = component_stats(&y, &f);
+        st["held_out"] = serde_json::json!(matches_any(&cfg.data.held_out, run));
+        paths.insert(run.to_string(), st);
+    }
     let report = serde_json::json!({
+        "per_run_along_path": paths,
         "law": "mu_i",
         "friction": {"mu_s": friction.mu_s, "mu_2": friction.mu_2, "I0": friction.i0,
                      "friction_angle_deg_at_mu_s_plane_strain": (friction.mu_s / 3f64.sqrt()).asin().to_degrees()},
