@@ -1,0 +1,66 @@
+//! Overlay heap surface profiles in one figure: the DEM heaps of `dem-data/heap/` (their
+//! `profile.csv`: x_m, z_surface_m, ...) against SPH runs of `examples/heap-2d.toml` (their
+//! `heap-block-profile.csv`: x_m, z_surface_m).
+//!
+//!   cargo run --release --example heap_overlay -- OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]
+//!
+//! A label starting with "DEM" is drawn as a line, every other as markers.
+
+use grainsph::plot::{line_plot, Series};
+
+fn read(path: &str) -> Result<Vec<(f64, f64)>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    let mut out = Vec::new();
+    for (k, line) in text.lines().enumerate().skip(1) {
+        let mut it = line.split(',');
+        let mut num = |field: &str| -> Result<f64, String> {
+            it.next()
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .ok_or_else(|| format!("{path}: line {}: field {field} is not a number", k + 1))
+        };
+        let (x, z) = (num("x_m")?, num("z_surface_m")?);
+        out.push((x * 1e3, z * 1e3));
+    }
+    Ok(out)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 2 {
+        eprintln!("usage: heap_overlay OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]");
+        std::process::exit(1);
+    }
+    let mut data = Vec::new();
+    for a in &args[1..] {
+        let Some((label, path)) = a.split_once('=') else {
+            eprintln!("'{a}': expected LABEL=PROFILE.csv");
+            std::process::exit(1);
+        };
+        match read(path) {
+            Ok(p) => data.push((label.to_string(), p)),
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::exit(1);
+            }
+        }
+    }
+    let series: Vec<Series> = data
+        .iter()
+        .map(|(l, p)| Series {
+            label: l,
+            points: p,
+            markers: !l.starts_with("DEM"),
+        })
+        .collect();
+    if let Err(e) = line_plot(
+        std::path::Path::new(&args[0]),
+        "released block on a 100 mm plate: heap surface, DEM and SPH",
+        "x [mm]",
+        "z [mm]",
+        &series,
+    ) {
+        eprintln!("{e}");
+        std::process::exit(1);
+    }
+    println!("figure {}", args[0]);
+}
