@@ -137,6 +137,21 @@ enum Cmd {
         title: String,
     },
     /// Benchmark the SPH core on a 3D granular block (10^4 and 10^5 particles by default).
+    /// Law pass cost per IP of each law side by side (printed, plasticity, mu(I)).
+    BenchLaw {
+        /// Yuu & Umekage law file.
+        #[arg(long, default_value = "calibration/glass-200um.json")]
+        yuu: std::path::PathBuf,
+        /// mu(I) law file.
+        #[arg(long, default_value = "calibration/glass-200um-mu-i.json")]
+        mu_i: std::path::PathBuf,
+        /// Random states per law.
+        #[arg(long, default_value_t = 1_000_000)]
+        states: usize,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     Bench {
         /// Print JSON instead of a table.
         #[arg(long)]
@@ -184,6 +199,24 @@ fn main() {
                 .map(|m| println!("{m}"))
                 .map_err(Into::into)
         }
+        Cmd::BenchLaw {
+            yuu,
+            mu_i,
+            states,
+            json,
+        } => (|| -> anyhow::Result<()> {
+            let y = grainsph::law::LawFile::load_law(&yuu)?;
+            let grainsph::law::AnyLaw::MuI(m) = grainsph::law::AnyLaw::load(&mu_i)? else {
+                anyhow::bail!("{}: not a mu_i law file", mu_i.display());
+            };
+            let (costs, txt) = grainsph::sph::bench::run_law_bench(&y, &m, states);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&costs)?);
+            } else {
+                print!("{txt}");
+            }
+            Ok(())
+        })(),
         Cmd::BenchFit { sizes } => grainsph::calibrate::bench::run_bench_fit(&sizes)
             .map(|m| println!("{m}"))
             .map_err(Into::into),

@@ -4,7 +4,7 @@
 //! (particles x neighbours x force evaluations per second) and the time per step split into
 //! neighbour search, interactions and integration.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -302,4 +302,127 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
         code_version: crate::code_version(),
         results,
     })
+}
+
+/// One law's per-IP cost in the solver's law pass and projection, ns.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LawCost {
+    /// Which law (and option).
+    pub law: String,
+    /// `carried_stress` per call, ns.
+    pub stress_ns: f64,
+    /// `project_state` per call, ns.
+    pub project_ns: f64,
+    /// Fraction of the projections that returned the state onto the yield surface.
+    pub returned_fraction: f64,
+}
+
+/// `grainsph bench-law`: the law pass's cost per IP for each law side by side in one run, on
+/// the same random states (compressed strains with shear of either sense, densities 1400-1560
+/// kg/m^3, rates up to 20 1/s): the printed Yuu & Umekage law, with its plasticity block
+/// (reset at phi 0.55), and the mu(I) comparator. One thread; the figures are a ratio, not an
+/// absolute speed (machines differ).
+pub fn run_law_bench(
+    yuu: &crate::law::YuuUmekage,
+    mu_i: &crate::law::MuI,
+    n: usize,
+) -> (Vec<LawCost>, String) {
+    use crate::law::{ClampCounts, ConstitutiveLaw, MaterialRules, Plasticity, StateAction};
+    let mut g = 0x2545_f491_4f6c_dd1du64;
+    let mut u = || {
+        g ^= g << 13;
+        g ^= g >> 7;
+        g ^= g << 17;
+        (g >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let sym = |u: &mut dyn FnMut() -> f64, scale: f64, bias: f64| {
+        let mut m = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let v = scale * u() + if i == j { bias } else { 0.0 };
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        m
+    };
+    let states: Vec<(Matrix3<f64>, Matrix3<f64>, f64)> = (0..n)
+        .map(|_| {
+            let e = sym(&mut u, 0.02, -0.01);
+            let d = sym(&mut u, 20.0, 0.0);
+            let r = 1480.0 + 80.0 * u();
+            (e, d, r)
+        })
+        .collect();
+    let mut plastic = *yuu;
+    plastic.plasticity = Some(Plasticity {
+        reset_density: 0.55 * 2500.0,
+    });
+    let rules = MaterialRules::default();
+    let mut out = Vec::new();
+    fn time<L: ConstitutiveLaw>(
+        name: &str,
+        law: &L,
+        states: &[(Matrix3<f64>, Matrix3<f64>, f64)],
+        rules: &MaterialRules,
+    ) -> LawCost {
+        let mut cc = ClampCounts::default();
+        let mut sink = 0.0;
+        let t0 = std::time::Instant::now();
+        for (e, d, r) in states {
+            let (s, c) = law.carried_stress(e, d, *r, *r, rules, &mut cc);
+            sink += s[(0, 0)] + c;
+        }
+        let ts = t0.elapsed().as_secs_f64();
+        let mut ret = 0usize;
+        let t0 = std::time::Instant::now();
+        for (e, d, r) in states {
+            let mut e2 = *e;
+            if law.project_state(&mut e2, *r, d, rules) == StateAction::Returned {
+                ret += 1;
+            }
+            sink += e2[(0, 1)];
+        }
+        let tp = t0.elapsed().as_secs_f64();
+        std::hint::black_box(sink);
+        let n = states.len().max(1) as f64;
+        LawCost {
+            law: name.into(),
+            stress_ns: ts / n * 1e9,
+            project_ns: tp / n * 1e9,
+            returned_fraction: ret as f64 / n,
+        }
+    }
+    let any_yuu = crate::law::AnyLaw::YuuUmekage(*yuu);
+    out.push(time("yuu_umekage (printed)", yuu, &states, &rules));
+    out.push(time(
+        "yuu_umekage (printed) via AnyLaw",
+        &any_yuu,
+        &states,
+        &rules,
+    ));
+    out.push(time("yuu_umekage + plasticity", &plastic, &states, &rules));
+    out.push(time("mu_i", mu_i, &states, &rules));
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    let mut txt = format!(
+        "law pass per IP, one thread, {n} random states, CPU {cpu} (scalar f64 path)\n{:<36} {:>12} {:>12} {:>10}\n",
+        "law", "stress ns", "project ns", "returned"
+    );
+    for c in &out {
+        txt.push_str(&format!(
+            "{:<36} {:>12.1} {:>12.1} {:>9.1}%\n",
+            c.law,
+            c.stress_ns,
+            c.project_ns,
+            100.0 * c.returned_fraction
+        ));
+    }
+    (out, txt)
 }
