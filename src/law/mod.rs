@@ -73,6 +73,26 @@ pub enum StateAction {
     Returned,
 }
 
+/// The printed law's rule on a stored strain after a step: reset at or below the law's reset
+/// density, otherwise brought back to the fitted range when `rules.strain_memory` asks for it
+/// (the default of [`ConstitutiveLaw::project_state`], shared with laws that add to it).
+#[inline]
+pub fn printed_project_state<L: ConstitutiveLaw + ?Sized>(
+    law: &L,
+    e: &mut Matrix3<f64>,
+    rho: f64,
+    rules: &MaterialRules,
+) -> StateAction {
+    if rho <= law.reset_density() {
+        *e = Matrix3::zeros();
+        StateAction::Reset
+    } else if rules.strain_memory == StrainMemory::CapAtFittedRange && law.cap_strain(e) {
+        StateAction::Capped
+    } else {
+        StateAction::Kept
+    }
+}
+
 /// A constitutive law as the solver uses it. One evaluation is a small fixed-size computation
 /// that must not allocate: it runs inside the SPH inner loop.
 pub trait ConstitutiveLaw: Send + Sync {
@@ -139,7 +159,7 @@ pub trait ConstitutiveLaw: Send + Sync {
         rules: &MaterialRules,
         clamps: &mut ClampCounts,
     ) -> (Matrix3<f64>, f64) {
-        let e_eff = if rho <= self.rho_0() {
+        let e_eff = if rho <= self.reset_density() {
             Matrix3::zeros()
         } else {
             *e
@@ -155,7 +175,7 @@ pub trait ConstitutiveLaw: Send + Sync {
     /// it), for the Courant step; the default evaluates at zero strain at or below rho_0.
     #[inline]
     fn carried_wave_speed(&self, e: &Matrix3<f64>, rho_eval: f64, rho: f64) -> f64 {
-        if rho <= self.rho_0() {
+        if rho <= self.reset_density() {
             self.wave_speed(&Matrix3::zeros(), rho_eval)
         } else {
             self.wave_speed(e, rho_eval)
@@ -165,7 +185,7 @@ pub trait ConstitutiveLaw: Send + Sync {
     /// `rho`; the default (the printed law) transports no memory at or below rho_0.
     #[inline]
     fn transported(&self, e: &Matrix3<f64>, rho: f64) -> Matrix3<f64> {
-        if rho <= self.rho_0() {
+        if rho <= self.reset_density() {
             Matrix3::zeros()
         } else {
             *e
@@ -184,14 +204,12 @@ pub trait ConstitutiveLaw: Send + Sync {
         rules: &MaterialRules,
     ) -> StateAction {
         let _ = d;
-        if rho <= self.rho_0() {
-            *e = Matrix3::zeros();
-            StateAction::Reset
-        } else if rules.strain_memory == StrainMemory::CapAtFittedRange && self.cap_strain(e) {
-            StateAction::Capped
-        } else {
-            StateAction::Kept
-        }
+        printed_project_state(self, e, rho, rules)
+    }
+    /// Density at or below which the stored state is reset (no memory), kg/m^3; the
+    /// defaults above use it. The printed law's: rho_0.
+    fn reset_density(&self) -> f64 {
+        self.rho_0()
     }
     /// Density below which the printed law carries no strain memory (reset rule), kg/m^3;
     /// every law's stress vanishes at and below it (the jamming density of its state equation).

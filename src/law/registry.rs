@@ -237,6 +237,9 @@ impl ConstitutiveLaw for AnyLaw {
     ) -> StateAction {
         dispatch!(self, l => l.project_state(e, rho, d, rules))
     }
+    fn reset_density(&self) -> f64 {
+        dispatch!(self, l => l.reset_density())
+    }
     fn rho_0(&self) -> f64 {
         dispatch!(self, l => l.rho_0())
     }

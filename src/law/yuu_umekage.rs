@@ -33,12 +33,12 @@
 //! and reflections), unless A1 = A2 and A4 = 0 (a pure pressure) with B1 = B2.
 
 use super::family::Coef;
-use super::rules::{MaterialRules, StrainMemory, Tension};
+use super::rules::{MaterialRules, Tension};
 use super::state::StateEquation;
 use super::tension::{clip_tension, compressive};
 use super::yield_cap::invariants;
 use super::yield_cap::{CapAction, DruckerPrager};
-use super::{ClampCounts, ConstitutiveLaw, StateAction};
+use super::{printed_project_state, ClampCounts, ConstitutiveLaw, StateAction};
 use nalgebra::Matrix3;
 
 /// How the strain magnitude |E| is measured (the fit and the solver must agree).
@@ -554,14 +554,6 @@ impl YuuUmekage {
         c2.sqrt().max(cs)
     }
 
-    /// Density at or below which the stored strain is reset: rho_0 as printed, the
-    /// plasticity block's disconnected density otherwise.
-    #[inline]
-    pub fn reset_density(&self) -> f64 {
-        self.plasticity
-            .map_or(self.state.rho_0, |p| p.reset_density)
-    }
-
     /// (q - M p) / (q + M |p|) of the static stress at strain `e` and density `rho` after the
     /// tension cutoff (when `cutoff`): positive beyond the cone.
     fn cap_excess(&self, e: &Matrix3<f64>, rho: f64, m: f64, cutoff: bool) -> f64 {
@@ -809,44 +801,7 @@ impl ConstitutiveLaw for YuuUmekage {
             }
         }
     }
-    #[inline]
-    fn carried_stress(
-        &self,
-        e: &Matrix3<f64>,
-        d: &Matrix3<f64>,
-        rho_eval: f64,
-        rho: f64,
-        rules: &MaterialRules,
-        clamps: &mut ClampCounts,
-    ) -> (Matrix3<f64>, f64) {
-        // As the trait's default, with the reset at the law's reset density.
-        let e_eff = if rho <= self.reset_density() {
-            Matrix3::zeros()
-        } else {
-            *e
-        };
-        let (mut s, c) = YuuUmekage::stress_and_wave_speed(self, &e_eff, d, rho_eval, clamps);
-        if rules.tension == Tension::Cutoff && !compressive(&s) {
-            s = clip_tension(&s);
-        }
-        (self.admissible(&s, clamps), c)
-    }
-    #[inline]
-    fn carried_wave_speed(&self, e: &Matrix3<f64>, rho_eval: f64, rho: f64) -> f64 {
-        if rho <= self.reset_density() {
-            self.tangent_wave_speed(&Matrix3::zeros(), rho_eval)
-        } else {
-            self.tangent_wave_speed(e, rho_eval)
-        }
-    }
-    #[inline]
-    fn transported(&self, e: &Matrix3<f64>, rho: f64) -> Matrix3<f64> {
-        if rho <= self.reset_density() {
-            Matrix3::zeros()
-        } else {
-            *e
-        }
-    }
+    /// The printed rule, then the elasto-plastic return when the plasticity block is on.
     #[inline]
     fn project_state(
         &self,
@@ -855,20 +810,19 @@ impl ConstitutiveLaw for YuuUmekage {
         _d: &Matrix3<f64>,
         rules: &MaterialRules,
     ) -> StateAction {
-        if rho <= self.reset_density() {
-            *e = Matrix3::zeros();
-            return StateAction::Reset;
-        }
-        let capped = rules.strain_memory == StrainMemory::CapAtFittedRange && self.cap_strain(e);
-        if self.plasticity.is_some() && self.return_to_cap(e, rho, rules.tension == Tension::Cutoff)
+        let act = printed_project_state(self, e, rho, rules);
+        if act != StateAction::Reset
+            && self.plasticity.is_some()
+            && self.return_to_cap(e, rho, rules.tension == Tension::Cutoff)
         {
             return StateAction::Returned;
         }
-        if capped {
-            StateAction::Capped
-        } else {
-            StateAction::Kept
-        }
+        act
+    }
+    /// rho_0 as printed, the plasticity block's disconnected density otherwise.
+    fn reset_density(&self) -> f64 {
+        self.plasticity
+            .map_or(self.state.rho_0, |p| p.reset_density)
     }
     fn rho_0(&self) -> f64 {
         self.state.rho_0
