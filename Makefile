@@ -24,11 +24,12 @@ test: deps
 	$(CARGO) clippy --release --all-targets -- -D warnings
 	$(CARGO) test --release
 
-# Benchmarks (figures in the README): SPH stepping, DEM ingest speed, calibration time.
+# Benchmarks (figures in the README): SPH stepping, DEM ingest speed, calibration time, law cost.
 bench: build
 	$(BIN) bench
 	$(BIN) bench-ingest dem-data/runs/ps60_r200/atoms.dump.gz
 	$(BIN) bench-fit --sizes 10000,100000
+	$(BIN) bench-law
 
 # The main job on the shipped defaults: DEM runs -> samples -> fitted law -> predictions ->
 # hopper (with and without air) and pile previews with that law -> figures and summaries.
@@ -69,3 +70,4 @@ samples: build
 # Refit the shipped law from dem-data/samples.csv (seconds): law, report and plots in calibration/.
 calibrate: build
 	$(BIN) fit calibration/glass-200um.toml -o calibration/glass-200um.json
+	$(BIN) fit calibration/glass-200um-mu-i.toml -o calibration/glass-200um-mu-i.json
