@@ -266,3 +266,38 @@ fn a_released_block_stands_at_the_mu_i_laws_angle() {
     assert!(m["out"].as_f64().unwrap() > 0.0 && m["in_domain"].as_f64().unwrap() > 0.0);
     assert!(m["balance_error"].as_f64().unwrap().abs() < 1e-12);
 }
+
+/// `grainsph fit calibration/glass-200um-mu-i.toml` reproduces the shipped mu(I) law (every
+/// parameter bitwise: the fit is a deterministic scan), and the fitted friction lies in the
+/// DEM's steady q/p range.
+#[test]
+fn the_mu_i_fit_reproduces_the_shipped_comparator() {
+    let out = std::env::temp_dir().join(format!("grainsph-mui-{}.json", std::process::id()));
+    grainsph::calibrate::run_fit(
+        &root().join("calibration/glass-200um-mu-i.toml"),
+        &out,
+        Some(false),
+    )
+    .unwrap();
+    let read = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (a, b) = (
+        read(&out),
+        read(&root().join("calibration/glass-200um-mu-i.json")),
+    );
+    for k in [
+        "state_equation",
+        "shear_modulus_ratio",
+        "friction",
+        "grain_diameter",
+        "grain_density",
+        "rho_range",
+    ] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    let mu_s = a["friction"]["mu_s"]["value"].as_f64().unwrap();
+    assert!((0.8..1.0).contains(&mu_s), "mu_s {mu_s}");
+    let _ = std::fs::remove_file(&out);
+    let _ = std::fs::remove_file(out.with_extension("report.json"));
+}
