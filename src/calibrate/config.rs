@@ -127,6 +127,24 @@ pub struct DataConfig {
     /// rows directly, the shear and rate rows through tau). See docs/law.md, "Shipped law".
     #[serde(default)]
     pub stress_level: BTreeMap<String, f64>,
+    /// Runs added again in a rotated frame (the DEM material is isotropic, so a sample seen in
+    /// a rotated frame is a valid sample): what a LIGGGHTS-only set needs, whose cells cannot
+    /// shear a tilted cell, to excite the shear rows (A3-A6) from its orthogonal runs.
+    #[serde(default)]
+    pub rotated: Vec<RotatedRuns>,
+}
+
+/// `[[data.rotated]]`: copies of the matching runs with E, D and the stress seen in the frame
+/// turned by the Euler angles (X' = R X R^T, R = Rz(c) Ry(b) Rx(a)), named run + `suffix`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotatedRuns {
+    /// Run patterns.
+    pub runs: Vec<String>,
+    /// Euler angles (roll about x, pitch about y, yaw about z), degrees.
+    pub euler_deg: [f64; 3],
+    /// Suffix of the copies' run names (must make them new names).
+    pub suffix: String,
 }
 
 /// `[state]`: the state equation to fit.

@@ -484,6 +484,48 @@ pub fn level_samples(cfg: &Config, samples: &[Sample]) -> Result<Vec<Sample>, Ca
         .collect())
 }
 
+/// The samples plus the rotated copies of `data.rotated` (their run names with the suffix).
+/// An entry matching no run, or a suffix that gives an existing name, is an error.
+pub fn rotated_samples(cfg: &Config, samples: Vec<Sample>) -> Result<Vec<Sample>, CalibrateError> {
+    let names: BTreeSet<String> = samples.iter().map(|s| s.run.clone()).collect();
+    let mut out = samples;
+    for (k, r) in cfg.data.rotated.iter().enumerate() {
+        if r.suffix.is_empty() || r.euler_deg.iter().any(|a| !a.is_finite()) {
+            return Err(CalibrateError::NoData(format!(
+                "data.rotated[{k}]: a non-empty suffix and finite angles are needed"
+            )));
+        }
+        let [a, b, c] = r.euler_deg.map(f64::to_radians);
+        let rot = nalgebra::Rotation3::from_euler_angles(a, b, c).into_inner();
+        let add: Vec<Sample> = out
+            .iter()
+            .filter(|s| names.contains(&s.run) && config::matches_any(&r.runs, &s.run))
+            .map(|s| {
+                let mut t = s.clone();
+                t.run = format!("{}{}", s.run, r.suffix);
+                t.e = rot * s.e * rot.transpose();
+                t.d = rot * s.d * rot.transpose();
+                t.s = rot * s.s * rot.transpose();
+                t
+            })
+            .collect();
+        if add.is_empty() {
+            return Err(CalibrateError::NoData(format!(
+                "data.rotated[{k}]: no run matches {:?}",
+                r.runs
+            )));
+        }
+        if let Some(n) = add.iter().find(|t| names.contains(&t.run)) {
+            return Err(CalibrateError::NoData(format!(
+                "data.rotated[{k}]: suffix '{}' gives '{}', an existing run",
+                r.suffix, n.run
+            )));
+        }
+        out.extend(add);
+    }
+    Ok(out)
+}
+
 /// Fit the law of `cfg` to `samples` (no I/O). `cfg_path` names the config in errors.
 /// `data.stress_level` is applied here (see [`level_samples`]).
 pub fn fit_samples(
@@ -493,7 +535,7 @@ pub fn fit_samples(
 ) -> Result<FitOutcome, CalibrateError> {
     let t_start = std::time::Instant::now();
     check_samples(samples, cfg.data.particle_density)?;
-    let leveled = level_samples(cfg, samples)?;
+    let leveled = rotated_samples(cfg, level_samples(cfg, samples)?)?;
     let samples = leveled.as_slice();
     if samples.is_empty() {
         return Err(CalibrateError::NoData("the sample files are empty".into()));
