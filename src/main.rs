@@ -175,6 +175,13 @@ enum Cmd {
 }
 
 fn main() {
+    // A closed pipe (`grainsph fit ... | head`) ends the output, not the program with a panic:
+    // restore the default SIGPIPE action that Rust's runtime sets to ignore.
+    #[cfg(unix)]
+    // SAFETY: signal(2) with SIG_DFL at start-up, before any thread exists.
+    unsafe {
+        libc_sigpipe_default();
+    }
     let cli = Cli::parse();
     let res: anyhow::Result<()> = match cli.cmd {
         Cmd::Version => {
@@ -340,4 +347,15 @@ fn bench(
         print!("{}", rep.to_text());
     }
     Ok(())
+}
+
+/// Set SIGPIPE back to its default action (terminate quietly), as C programs have it.
+#[cfg(unix)]
+unsafe fn libc_sigpipe_default() {
+    extern "C" {
+        fn signal(signum: i32, handler: usize) -> usize;
+    }
+    const SIGPIPE: i32 = 13;
+    const SIG_DFL: usize = 0;
+    signal(SIGPIPE, SIG_DFL);
 }

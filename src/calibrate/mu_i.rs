@@ -24,6 +24,7 @@ use nalgebra::Matrix3;
 use serde::Deserialize;
 
 use super::config::{glob_match, matches_any, ConfigError};
+use super::report::LOADED_FRACTION;
 use super::CalibrateError;
 use crate::law::file::{sha256_file, sha256_hex, utc_now_iso8601, FileHash, Provenance};
 use crate::law::mu_i::{shear_rate, MuI, MuIFile, MuOfI};
@@ -340,10 +341,6 @@ fn stats(y: &[f64], f: &[f64]) -> serde_json::Value {
         "mean_law": f.iter().sum::<f64>() / n,
     })
 }
-
-/// Fraction of a run's largest component RMS (DEM) below which a component counts as not
-/// loaded: its R^2 would measure noise around zero.
-pub const LOADED_FRACTION: f64 = 0.1;
 
 /// The law's stress along one DEM run: the stored elastic strain integrated from zero at the
 /// run's first sample with the DEM's rate of deformation (trapezoid in time; the spin is left

@@ -45,7 +45,15 @@ pub struct ComponentStats {
     pub rmse_all: f64,
     /// RMS of the DEM stress components, Pa (scale for the RMSE).
     pub rms_dem: f64,
+    /// Components the DEM loads: RMS at least [`LOADED_FRACTION`] of the largest component's
+    /// (an unloaded component's R^2 measures noise around zero).
+    pub loaded: [bool; 6],
+    /// Smallest R^2 over the loaded components (None: none has a defined R^2).
+    pub min_r2_loaded: Option<f64>,
 }
+
+/// Fraction of the largest component RMS below which a component counts as not loaded.
+pub const LOADED_FRACTION: f64 = 0.1;
 
 /// Per-run statistics.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -99,6 +107,7 @@ fn stats(pairs: &[(Matrix3<f64>, Matrix3<f64>)]) -> ComponentStats {
     let n = pairs.len();
     let mut r2 = [None; 6];
     let mut rmse = [0.0; 6];
+    let mut rms_c = [0.0; 6];
     let (mut se_all, mut s2_all) = (0.0, 0.0);
     for (c, (a, b)) in VOIGT_PAIRS.iter().enumerate() {
         let mean = pairs.iter().map(|p| p.0[(*a, *b)]).sum::<f64>() / n.max(1) as f64;
@@ -111,6 +120,7 @@ fn stats(pairs: &[(Matrix3<f64>, Matrix3<f64>)]) -> ComponentStats {
         }
         rmse[c] = (ssr / n.max(1) as f64).sqrt();
         let rms = (s2 / n.max(1) as f64).sqrt();
+        rms_c[c] = rms;
         // No variance (a component the runs never load): R^2 undefined.
         if sst > 1e-20 * (s2 + 1e-300) && sst.sqrt() > 1e-9 * rms.max(1e-300) && n > 1 {
             r2[c] = Some(1.0 - ssr / sst);
@@ -118,12 +128,20 @@ fn stats(pairs: &[(Matrix3<f64>, Matrix3<f64>)]) -> ComponentStats {
         se_all += ssr;
         s2_all += s2;
     }
+    let top = rms_c.iter().fold(0.0f64, |a, &b| a.max(b));
+    let loaded = rms_c.map(|r| r > 0.0 && r >= LOADED_FRACTION * top);
+    let min_r2_loaded = (0..6)
+        .filter(|&c| loaded[c])
+        .filter_map(|c| r2[c])
+        .reduce(f64::min);
     ComponentStats {
         n,
         r2,
         rmse,
         rmse_all: (se_all / (6 * n.max(1)) as f64).sqrt(),
         rms_dem: (s2_all / (6 * n.max(1)) as f64).sqrt(),
+        loaded,
+        min_r2_loaded,
     }
 }
 
