@@ -35,6 +35,8 @@ bench: build
 # hopper (with and without air) and pile previews with that law -> figures and summaries.
 DEMO := $(OUT)/demo
 LAW := $(DEMO)/glass-200um.json
+MUI := $(DEMO)/glass-200um-mu-i.json
+HEAP_SET := --set 'resolution.h0="4 mm"' --set 'stages.release.duration="0.6 s"'
 demo: build
 	@mkdir -p $(DEMO)
 	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.csv | head -1
@@ -48,6 +50,15 @@ demo: build
 	$(BIN) run examples/pile-preview.toml --law $(LAW) -o $(DEMO)/pile-preview
 	$(BIN) compare $(DEMO)/hopper-preview $(DEMO)/hopper-air-preview -o $(DEMO)/hopper-air-vs-no-air.png \
 	  --title "hopper preview: no air (top), air at 1 atm (bottom)"
+	cp calibration/glass-200um-mu-i.toml $(DEMO)/glass-200um-mu-i.toml
+	sed -i 's#"../dem-data/samples.csv"#"samples.csv"#' $(DEMO)/glass-200um-mu-i.toml
+	$(BIN) fit $(DEMO)/glass-200um-mu-i.toml -o $(MUI)
+	$(BIN) run examples/heap-2d.toml --law $(LAW) $(HEAP_SET) -o $(DEMO)/heap-yuu-umekage
+	$(BIN) run examples/heap-2d.toml --law $(MUI) $(HEAP_SET) -o $(DEMO)/heap-mu-i
+	$(CARGO) run --release --quiet --example heap_overlay -- $(DEMO)/heap-dem-vs-sph.png \
+	  "DEM s1=dem-data/heap/results/heap_s1/profile.csv" "DEM s2=dem-data/heap/results/heap_s2/profile.csv" \
+	  "SPH Yuu-Umekage (printed)=$(DEMO)/heap-yuu-umekage/heap-block-profile.csv" \
+	  "SPH mu(I)=$(DEMO)/heap-mu-i/heap-block-profile.csv"
 	@echo
 	@echo "demo outputs in $(DEMO)/:"
 	@echo "  samples.csv, samples.h5     calibration samples from dem-data/runs"
@@ -57,6 +68,9 @@ demo: build
 	@for r in hopper-preview hopper-air-preview pile-preview; do \
 	  echo "  $$r/summary.json"; ls $(DEMO)/$$r/*.png | sed 's#^#    #'; done
 	@echo "  hopper-air-vs-no-air.png    Fig. 4 style, side by side"
+	@echo "  glass-200um-mu-i.json       the mu(I) comparator fitted from the same samples"
+	@echo "  heap-yuu-umekage/, heap-mu-i/  released block in the DEM heap's geometry (h0 4 mm)"
+	@echo "  heap-dem-vs-sph.png         heap profiles, DEM (dem-data/heap) against both laws"
 
 # Regenerate the DEM calibration set (LIGGGHTS + LAMMPS, serial, ~25 min CPU); see dem-data/README.md.
 dem-data: deps
