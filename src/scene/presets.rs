@@ -47,7 +47,7 @@ pub fn kind_of(table: &toml::Table) -> Option<SceneKind> {
 
 /// The keys of a preset as (dotted key, TOML value text), or None for an unknown name.
 ///
-/// Measured (docs/sweep.md, session 2 sweep of the hopper preview scene, 25 mm slit, 0.15 s of
+/// Measured (docs/sweep.md, sweep of the hopper preview scene, 25 mm slit, 0.15 s of
 /// discharge, shipped law; reference = h0 3.3 mm, RK4, k = 0.15; cost in particle force
 /// evaluations):
 /// - hopper "preview": h0 = 4 mm, leapfrog, k = 0.3: 2.7e6 evaluations (7.5 s here), discharge
