@@ -1034,6 +1034,30 @@ pub fn fit_samples(
     })
 }
 
+/// The samples of `files` (relative to the config's folder) and each file's SHA-256 for the
+/// law's provenance.
+pub fn read_samples(
+    config_path: &std::path::Path,
+    files: &[PathBuf],
+) -> Result<(Vec<Sample>, Vec<crate::law::file::FileHash>), CalibrateError> {
+    let base = config_path.parent().unwrap_or(std::path::Path::new("."));
+    let mut samples = Vec::new();
+    let mut hashes = Vec::new();
+    for f in files {
+        let p = base.join(f);
+        samples.extend(crate::samples::read_csv_file(&p)?);
+        let h = crate::law::file::sha256_file(&p).map_err(|cause| CalibrateError::Io {
+            path: p.clone(),
+            cause,
+        })?;
+        hashes.push(crate::law::file::FileHash {
+            path: f.display().to_string(),
+            sha256: h,
+        });
+    }
+    Ok((samples, hashes))
+}
+
 /// `grainsph fit CONFIG -o LAW`: read the config and samples, fit, write the law file, the
 /// report (`<law stem>.report.json`) and plots (`<law stem>-plots/`). Returns a one-paragraph
 /// summary for the terminal.
@@ -1053,21 +1077,7 @@ pub fn run_fit(
         }
     }
     let cfg = Config::parse(&text, config_path)?;
-    let base = config_path.parent().unwrap_or(std::path::Path::new("."));
-    let mut samples = Vec::new();
-    let mut hashes = Vec::new();
-    for f in &cfg.data.samples {
-        let p = base.join(f);
-        samples.extend(crate::samples::read_csv_file(&p)?);
-        let h = crate::law::file::sha256_file(&p).map_err(|cause| CalibrateError::Io {
-            path: p.clone(),
-            cause,
-        })?;
-        hashes.push(crate::law::file::FileHash {
-            path: f.display().to_string(),
-            sha256: h,
-        });
-    }
+    let (samples, hashes) = read_samples(config_path, &cfg.data.samples)?;
     let outcome = fit_samples(&cfg, &samples, config_path)?;
     let stem = out.with_extension("");
     let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));

@@ -26,7 +26,7 @@ use serde::Deserialize;
 use super::config::{glob_match, matches_any, ConfigError};
 use super::report::LOADED_FRACTION;
 use super::CalibrateError;
-use crate::law::file::{sha256_file, sha256_hex, utc_now_iso8601, FileHash, Provenance};
+use crate::law::file::{sha256_hex, utc_now_iso8601, FileHash, Provenance};
 use crate::law::mu_i::{shear_rate, MuI, MuIFile, MuOfI};
 use crate::law::{StateEquation, StateForm};
 use crate::samples::Sample;
@@ -510,21 +510,7 @@ pub fn run_fit(config_path: &Path, text: &str, out: &Path) -> Result<String, Cal
             msg: format!("'{}' is not 'mu_i'", cfg.law),
         }));
     }
-    let base = config_path.parent().unwrap_or(Path::new("."));
-    let mut samples = Vec::new();
-    let mut hashes = Vec::new();
-    for f in &cfg.data.samples {
-        let p = base.join(f);
-        samples.extend(crate::samples::read_csv_file(&p)?);
-        let h = sha256_file(&p).map_err(|cause| CalibrateError::Io {
-            path: p.clone(),
-            cause,
-        })?;
-        hashes.push(FileHash {
-            path: f.display().to_string(),
-            sha256: h,
-        });
-    }
+    let (samples, hashes) = super::read_samples(config_path, &cfg.data.samples)?;
     let (law, report) = fit(&cfg, &samples, config_path)?;
     let stem = out.with_extension("");
     let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));

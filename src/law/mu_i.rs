@@ -88,10 +88,22 @@ fn dev(e: &Matrix3<f64>) -> Matrix3<f64> {
 }
 
 impl MuI {
+    /// Highest density the law evaluates at (the fitted range's top, below rho_max).
+    #[inline]
+    fn rho_cap(&self) -> f64 {
+        self.rho_range[1].min(self.state.rho_cap())
+    }
+
+    /// Longitudinal wave speed sqrt((K + 4/3 G) / rho) with K = rho c_s^2, G = g p.
+    #[inline]
+    fn longitudinal_speed(&self, cs: f64, p: f64, rho: f64) -> f64 {
+        (cs * cs + 4.0 / 3.0 * self.shear_modulus_ratio * p / rho.max(1e-300)).sqrt()
+    }
+
     /// Pressure at `rho` with the density clamp counted.
     #[inline]
     fn p_clamped(&self, rho: f64, clamps: &mut ClampCounts) -> (f64, f64) {
-        let cap = self.rho_range[1].min(self.state.rho_cap());
+        let cap = self.rho_cap();
         let r = if rho > cap {
             clamps.density += 1;
             cap
@@ -142,10 +154,10 @@ impl MuI {
             s *= mu / ratio;
             clamps.yield_cap += 1;
         }
-        let sigma = s + Matrix3::identity() * p;
-        // Longitudinal modulus K + 4/3 G with K = rho dP/drho.
-        let c = (cs * cs + 4.0 / 3.0 * g * p / r.max(1e-300)).sqrt();
-        (sigma, c)
+        (
+            s + Matrix3::identity() * p,
+            self.longitudinal_speed(cs, p, r),
+        )
     }
 
     /// `Some(reason)` if a parameter is impossible.
@@ -207,10 +219,8 @@ impl ConstitutiveLaw for MuI {
     }
     fn wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         let _ = e;
-        let r = rho_b.min(self.rho_range[1].min(self.state.rho_cap()));
-        let cs = self.state.sound_speed(r);
-        let p = self.state.pressure(r);
-        (cs * cs + 4.0 / 3.0 * self.shear_modulus_ratio * p / r.max(1e-300)).sqrt()
+        let r = rho_b.min(self.rho_cap());
+        self.longitudinal_speed(self.state.sound_speed(r), self.state.pressure(r), r)
     }
     #[inline]
     fn stress_and_wave_speed(
@@ -256,9 +266,7 @@ impl ConstitutiveLaw for MuI {
     ) -> StateAction {
         *e = dev(e);
         let ratio = self.stress_ratio(e);
-        let p = self
-            .state
-            .pressure(rho.min(self.rho_range[1].min(self.state.rho_cap())));
+        let p = self.state.pressure(rho.min(self.rho_cap()));
         let mu = self.friction.mu(self.inertial_number(p, shear_rate(d)));
         if ratio > mu {
             *e *= mu / ratio;

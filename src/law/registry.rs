@@ -12,6 +12,24 @@ use super::mu_i::{MuI, MuIFile};
 use super::rules::MaterialRules;
 use super::{ClampCounts, ConstitutiveLaw, StateAction, YuuUmekage};
 
+/// A JSON error of law file `path` with its line and column.
+fn json_error(path: &Path, e: serde_json::Error) -> LawFileError {
+    LawFileError::Json {
+        path: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        msg: e.to_string(),
+    }
+}
+
+/// The text of law file `path`.
+fn read_text(path: &Path) -> Result<String, LawFileError> {
+    std::fs::read_to_string(path).map_err(|cause| LawFileError::Io {
+        path: path.to_path_buf(),
+        cause,
+    })
+}
+
 /// What the registry needs of a law type beyond [`ConstitutiveLaw`].
 pub trait LawKind: ConstitutiveLaw + Sized {
     /// The law file's `"law"` tag.
@@ -37,12 +55,7 @@ impl LawKind for YuuUmekage {
 impl LawKind for MuI {
     const TAG: &'static str = "mu_i";
     fn from_text(text: &str, path: &Path) -> Result<Self, LawFileError> {
-        let f: MuIFile = serde_json::from_str(text).map_err(|e| LawFileError::Json {
-            path: path.to_path_buf(),
-            line: e.line(),
-            column: e.column(),
-            msg: e.to_string(),
-        })?;
+        let f: MuIFile = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
         f.to_law(path)
     }
     /// mu_2 = mu_s: a rate-independent friction.
@@ -113,12 +126,7 @@ laws! {
 impl AnyLaw {
     /// Parse a tagged law file's text; `path` names the source in errors.
     pub fn parse(text: &str, path: &Path) -> Result<AnyLaw, LawFileError> {
-        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| LawFileError::Json {
-            path: path.to_path_buf(),
-            line: e.line(),
-            column: e.column(),
-            msg: e.to_string(),
-        })?;
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| json_error(path, e))?;
         match v.get("schema_version") {
             Some(serde_json::Value::Number(n)) if n.as_u64() == Some(SCHEMA_VERSION as u64) => {}
             other => {
@@ -143,25 +151,14 @@ impl AnyLaw {
 
     /// Read and check a tagged law file.
     pub fn load(path: &Path) -> Result<AnyLaw, LawFileError> {
-        let text = std::fs::read_to_string(path).map_err(|cause| LawFileError::Io {
-            path: path.to_path_buf(),
-            cause,
-        })?;
+        let text = read_text(path)?;
         AnyLaw::parse(&text, path)
     }
 
     /// The `status` field of a law file ("fitted" or "handwritten").
     pub fn status_of(path: &Path) -> Result<String, LawFileError> {
-        let text = std::fs::read_to_string(path).map_err(|cause| LawFileError::Io {
-            path: path.to_path_buf(),
-            cause,
-        })?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| LawFileError::Json {
-            path: path.to_path_buf(),
-            line: e.line(),
-            column: e.column(),
-            msg: e.to_string(),
-        })?;
+        let text = read_text(path)?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| json_error(path, e))?;
         Ok(v.get("status")
             .and_then(|s| s.as_str())
             .unwrap_or("<missing>")
