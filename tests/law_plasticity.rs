@@ -230,7 +230,9 @@ fn heap(law: &Path, tag: &str) -> serde_json::Value {
         out: out.clone(),
         overrides: vec![
             "resolution.h0=\"4 mm\"".into(),
-            "stages.release.duration=\"0.6 s\"".into(),
+            "stages.release.duration=\"3 s\"".into(),
+            "stages.release.settle_speed=\"2 mm/s\"".into(),
+            "stages.release.settle_hold=\"0.1 s\"".into(),
         ],
         quiet: true,
         no_figures: true,
@@ -243,24 +245,29 @@ fn heap(law: &Path, tag: &str) -> serde_json::Value {
     s
 }
 
-/// A released 2D block on a plate (the DEM heap's geometry at h0 = 4 mm, a few seconds)
-/// stands as a heap at the mu(I) law's own angle: within 6 degrees of its plane-strain
-/// friction angle asin(mu_s / sqrt 3) (the band covers the resolution: 5 IPs across the
-/// heap's height, the flank fit's standard error is 2-3 degrees).
+/// A released 2D block on a plate (the DEM heap's geometry at h0 = 4 mm) comes to rest (every
+/// IP slower than 2 mm/s for 0.1 s, well before the 3 s cap) as a heap at the mu(I) law's
+/// own angle: within 5 degrees of atan(mu_s / sqrt 3), the slope at which a flowing layer of
+/// the law arrests (its static Mohr-Coulomb angle asin(mu_s / sqrt 3) is 3.7 degrees higher).
+/// The band covers the resolution: 5 IPs across the heap's height, the flank fit's standard
+/// error is 2.2 degrees, and the angle rises by 1.9 degrees from h0 4 to 2 mm.
 #[test]
-fn a_released_block_stands_at_the_mu_i_laws_angle() {
+fn a_released_block_comes_to_rest_at_the_mu_i_laws_angle() {
     let p = root().join("calibration/glass-200um-mu-i.json");
     let AnyLaw::MuI(l) = AnyLaw::load(&p).unwrap() else {
         panic!("not a mu(I) law")
     };
-    let own = (l.friction.mu_s / 3f64.sqrt()).asin().to_degrees();
+    let own = (l.friction.mu_s / 3f64.sqrt()).atan().to_degrees();
     let s = heap(&p, "mui");
     let h = &s["heaps"]["block"];
     let a = h["angle_deg"].as_f64().unwrap_or(f64::NAN);
     assert!(
-        (a - own).abs() < 6.0,
+        (a - own).abs() < 5.0,
         "heap {a} deg vs the law's {own} deg: {h}"
     );
+    let release = &s["stages"][1];
+    let t_end = release["end_time_s"].as_f64().unwrap();
+    assert!(t_end < 2.9, "the heap did not come to rest: {release}");
     // Material flowed off the plate's edges and the balance stays exact.
     let m = &s["mass_kg"];
     assert!(m["out"].as_f64().unwrap() > 0.0 && m["in_domain"].as_f64().unwrap() > 0.0);

@@ -14,30 +14,35 @@ fn dt_follows_the_sound_speed_as_density_changes() {
     let dx = 1e-3;
     let m0 = law.rho_0 * dx * dx * dx;
     let k = 0.25;
-    for rho in [1450.0, 1500.0, 1540.0, 1580.0, 1595.0] {
-        let mut p =
-            Particles::lattice(Vector3::zeros(), Vector3::repeat(4e-3), dx, rho, Dim::Three);
-        let u = 0.7;
-        p.v[5] = Vector3::new(0.0, u, 0.0);
-        let settings = Settings {
-            m0,
-            courant: k,
-            gravity: Vector3::zeros(),
-            ..Settings::default()
-        };
-        let s = Solver::new(p, law, Boundaries::none(), settings).expect("setup");
-        // Eq. 26 written out here, independently of the law code:
-        // s = sqrt(gamma (rho_max - rho_0)) / (rho_max - rho); l = 2 h, h = (m0/rho)^(1/3).
-        // Above rho_max (1 - margin) the solver evaluates the law at the clamp.
-        let rc = rho.min(law.rho_max * (1.0 - Settings::default().rho_max_margin));
-        let c = (law.gamma * (law.rho_max - law.rho_0)).sqrt() / (law.rho_max - rc);
-        let h = (m0 / rho).cbrt();
-        let expect = k * 2.0 * h / (c + u);
-        let dt = s.dt_limit();
-        assert!(
-            (dt - expect).abs() < 1e-12 * expect,
-            "rho = {rho}: dt = {dt}, Eq. 25 gives {expect}"
-        );
+    // acoustic_courant = 1 leaves Eq. 25 alone; at its default (0.15 < k) the scheme's
+    // acoustic bound on the same sound speed sets the step instead.
+    for (acoustic, k_eff) in [(1.0, k), (Settings::default().acoustic_courant, 0.15)] {
+        for rho in [1450.0, 1500.0, 1540.0, 1580.0, 1595.0] {
+            let mut p =
+                Particles::lattice(Vector3::zeros(), Vector3::repeat(4e-3), dx, rho, Dim::Three);
+            let u = 0.7;
+            p.v[5] = Vector3::new(0.0, u, 0.0);
+            let settings = Settings {
+                m0,
+                courant: k,
+                acoustic_courant: acoustic,
+                gravity: Vector3::zeros(),
+                ..Settings::default()
+            };
+            let s = Solver::new(p, law, Boundaries::none(), settings).expect("setup");
+            // Eq. 26 written out here, independently of the law code:
+            // s = sqrt(gamma (rho_max - rho_0)) / (rho_max - rho); l = 2 h, h = (m0/rho)^(1/3).
+            // Above rho_max (1 - margin) the solver evaluates the law at the clamp.
+            let rc = rho.min(law.rho_max * (1.0 - Settings::default().rho_max_margin));
+            let c = (law.gamma * (law.rho_max - law.rho_0)).sqrt() / (law.rho_max - rc);
+            let h = (m0 / rho).cbrt();
+            let expect = k_eff * 2.0 * h / (c + u);
+            let dt = s.dt_limit();
+            assert!(
+                (dt - expect).abs() < 1e-12 * expect,
+                "rho = {rho}, acoustic_courant {acoustic}: dt = {dt}, Eq. 25 gives {expect}"
+            );
+        }
     }
 }
 
@@ -76,6 +81,9 @@ fn wave(scheme: Scheme, steps: usize, t_end: f64) -> Particles {
         gravity: Vector3::zeros(),
         alpha: 0.0,
         h_factor: 1.3,
+        // The coarsest steps sit inside each scheme's own stability region (see the test),
+        // beyond the leapfrog-measured acoustic bound for RK4: lift it.
+        acoustic_courant: 1.0,
         // A linear-pressure fluid wave has tensile half-periods: the granular cutoff is off,
         // or the smooth problem would not be smooth.
         tension: Tension::Allow,

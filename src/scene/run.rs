@@ -276,6 +276,9 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
             Integrator::Rk4 => Scheme::Rk4,
         },
         courant: sv.courant,
+        acoustic_courant: sv
+            .acoustic_courant
+            .unwrap_or(Settings::default().acoustic_courant),
         dt: match sv.dt_fixed {
             Some(t) => DtMode::Fixed(t.si),
             None => DtMode::Adaptive,

@@ -319,6 +319,10 @@ pub struct Solver {
     /// Courant number k of Eq. 25 (k <= 0.3 per the paper).
     #[serde(default = "default_courant")]
     pub courant: f64,
+    /// Courant number on the state equation's sound speed alone, the scheme's acoustic
+    /// limit (default 0.15; `sph::Settings::acoustic_courant`).
+    #[serde(default)]
+    pub acoustic_courant: Option<f64>,
     /// Kernel support in units of h (2 for the cubic spline; larger values widen the
     /// interaction range for the paper's check 9).
     #[serde(default = "default_support")]
@@ -354,6 +358,7 @@ impl Default for Solver {
         Solver {
             integrator: Integrator::default(),
             courant: default_courant(),
+            acoustic_courant: None,
             support_factor: default_support(),
             viscosity: Viscosity::default(),
             dt_fixed: None,

@@ -82,8 +82,14 @@ pub struct Settings {
     pub density: DensityMode,
     /// Time integrator.
     pub scheme: Scheme,
-    /// Courant number k of Eq. 25 (the paper: k <= 0.3).
+    /// Courant number k of Eq. 25 (the paper: k <= 0.3) on the law's wave speed.
     pub courant: f64,
+    /// Courant number on the state equation's sound speed s(rho) alone: the acoustic limit
+    /// of this scheme (continuity density, cubic spline, leapfrog). A bed of a law whose
+    /// stiffness is its state equation is quiet at 0.15, grows at 0.2 and rings at cm/s at
+    /// 0.25 (docs/sph.md "Time step"); a law whose wave speed bounds stiffer strain terms
+    /// (the Yuu-Umekage law) is governed by `courant` instead.
+    pub acoustic_courant: f64,
     /// Factor of the acceleration limit dt <= f sqrt(h_min / max|a|) (Monaghan).
     pub force_factor: f64,
     /// Time-step mode.
@@ -128,6 +134,7 @@ impl Default for Settings {
             density: DensityMode::Continuity,
             scheme: Scheme::Leapfrog,
             courant: 0.25,
+            acoustic_courant: 0.15,
             force_factor: 0.25,
             dt: DtMode::Adaptive,
             dt_policy: DtPolicy::Reduce,
@@ -173,6 +180,13 @@ impl Settings {
         }
         if !(self.h_factor > 0.5 && self.h_factor <= 3.0) {
             return bad("h_factor", self.h_factor, "0.5 < h_factor <= 3");
+        }
+        if !(self.acoustic_courant > 0.0 && self.acoustic_courant <= 1.0) {
+            return bad(
+                "acoustic_courant",
+                self.acoustic_courant,
+                "0 < acoustic_courant <= 1",
+            );
         }
         if !(self.courant > 0.0 && self.courant <= 1.0) {
             return bad(
@@ -494,24 +508,30 @@ impl<L: ConstitutiveLaw> Solver<L> {
         // One pass for the wave speeds, densities and accelerations (max is exact in any
         // order, so the result does not depend on the split).
         let acc = self.stepper.rates().map(|f| &f.v[..]);
-        let (cmax, rmax, amax) = (0..p.len())
+        let (cmax, smax, rmax, amax) = (0..p.len())
             .into_par_iter()
             .map(|i| {
                 let r = p.rho[i].min(cap);
-                // The law's fastest wave at the stored state it sees.
+                // The law's fastest wave at the stored state it sees, and the state
+                // equation's sound speed (the scheme's acoustic limit).
                 let c = law.carried_wave_speed(&p.e[i], r, p.rho[i]);
+                let sv = law.sound_speed(r);
                 let a = acc.and_then(|a| a.get(i)).map_or(0.0, |a| a.norm());
-                (c + p.v[i].norm(), p.rho[i], a)
+                let u = p.v[i].norm();
+                (c + u, sv + u, p.rho[i], a)
             })
             .reduce(
-                || (0.0f64, 0.0f64, 0.0f64),
-                |a, b| (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2)),
+                || (0.0f64, 0.0f64, 0.0f64, 0.0f64),
+                |a, b| (a.0.max(b.0), a.1.max(b.1), a.2.max(b.2), a.3.max(b.3)),
             );
         let hmin = self.sph.h_of(rmax);
         let s = &self.sph.s;
         let mut dt = s.dt_max;
         if cmax > 0.0 {
             dt = dt.min(s.courant * 2.0 * hmin / cmax);
+        }
+        if smax.is_finite() && smax > 0.0 {
+            dt = dt.min(s.acoustic_courant * 2.0 * hmin / smax);
         }
         if acc.is_some() && amax > 0.0 {
             dt = dt.min(s.force_factor * (hmin / amax).sqrt());
