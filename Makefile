@@ -36,7 +36,7 @@ bench: build
 DEMO := $(OUT)/demo
 LAW := $(DEMO)/glass-200um.json
 MUI := $(DEMO)/glass-200um-mu-i.json
-HEAP_SET := --set 'resolution.h0="4 mm"' --set 'stages.release.duration="0.6 s"'
+HEAP_SET := --set 'resolution.h0="4 mm"'
 demo: build
 	@mkdir -p $(DEMO)
 	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.csv | head -1

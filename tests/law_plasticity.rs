@@ -231,8 +231,6 @@ fn heap(law: &Path, tag: &str) -> serde_json::Value {
         overrides: vec![
             "resolution.h0=\"4 mm\"".into(),
             "stages.release.duration=\"3 s\"".into(),
-            "stages.release.settle_speed=\"2 mm/s\"".into(),
-            "stages.release.settle_hold=\"0.1 s\"".into(),
         ],
         quiet: true,
         no_figures: true,
@@ -245,8 +243,9 @@ fn heap(law: &Path, tag: &str) -> serde_json::Value {
     s
 }
 
-/// A released 2D block on a plate (the DEM heap's geometry at h0 = 4 mm) comes to rest (every
-/// IP slower than 2 mm/s for 0.1 s, well before the 3 s cap) as a heap at the mu(I) law's
+/// A released 2D block on a plate (the DEM heap's geometry at h0 = 4 mm) comes to rest (the
+/// scene's rule, the DEM runs': kinetic energy below 1e-6 M g (z_max - z_min), reached at
+/// about 1 s, well before the 3 s cap) as a heap at the mu(I) law's
 /// own angle: within 5 degrees of atan(mu_s / sqrt 3), the slope at which a flowing layer of
 /// the law arrests (its static Mohr-Coulomb angle asin(mu_s / sqrt 3) is 3.7 degrees higher).
 /// The band covers the resolution: 5 IPs across the heap's height, the flank fit's standard

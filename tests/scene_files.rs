@@ -164,3 +164,21 @@ fn fill_initial_state_is_checked() {
         other => panic!("expected an invalid-scene error, got {other:?}"),
     }
 }
+
+#[test]
+fn a_settle_energy_that_is_not_a_positive_fraction_is_rejected() {
+    for bad in ["0.0", "-1e-6", "nan"] {
+        let err = scene::load(
+            &example("hopper.toml"),
+            &[
+                law_override(),
+                format!("stages.discharge.settle_energy={bad}"),
+            ],
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&err, SceneError::Invalid { key, .. } if key == "stages.discharge.settle_energy"),
+            "{bad}: {err}"
+        );
+    }
+}

@@ -1035,6 +1035,27 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             .fold(0.0, f64::max)
             .sqrt()
     };
+    // Kinetic energy of the IPs over M g (z_max - z_min): the DEM heap's rest measure
+    // (dem-data/heap: KE below 1e-6 m g z_top). IP masses are equal, so m0 cancels.
+    let g_abs = Vector3::from(scene.domain.gravity).norm();
+    let energy_ratio = |s: &Solver<AnyLaw>| {
+        let p = s.particles();
+        if p.is_empty() || g_abs <= 0.0 {
+            return f64::INFINITY;
+        }
+        let ke: f64 = p.v.iter().map(|v| 0.5 * v.norm_squared()).sum();
+        let (lo, hi) =
+            p.x.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x[2]), b.max(x[2]))
+                });
+        let pe = p.len() as f64 * g_abs * (hi - lo);
+        if pe > 0.0 {
+            ke / pe
+        } else {
+            f64::INFINITY
+        }
+    };
 
     let plate_wall = first_plate(&scene).and_then(|(n, _, _)| solver.boundaries().wall_index(&n));
     // Cumulative reflection impulse on the plate so far (restored with a checkpoint).
@@ -1082,6 +1103,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             t_stop = t_stop.min(te.si);
         }
         let settle = stg.settle_speed.map(|v| v.si);
+        let settle_energy = stg.settle_energy;
         let hold = stg.settle_hold.map_or(0.0, |t| t.si);
         loop {
             let t = solver.time();
@@ -1147,9 +1169,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             if t >= t_stop * (1.0 - 1e-12) {
                 break;
             }
-            if let Some(vs) = settle {
-                let v = vmax(&solver);
-                if v > vs {
+            if settle.is_some() || settle_energy.is_some() {
+                // Calm when every IP is slower than settle_speed, or when the kinetic
+                // energy is below settle_energy (either rule, as in the DEM heap runs).
+                let calm = settle.is_some_and(|vs| vmax(&solver) <= vs)
+                    || settle_energy.is_some_and(|f| energy_ratio(&solver) <= f);
+                if !calm {
                     rs.armed = true;
                     rs.calm_since = None;
                 } else if rs.armed {

@@ -385,6 +385,11 @@ pub struct Stage {
     /// passes through that instant at a turning point of its oscillation).
     #[serde(default)]
     pub settle_hold: Option<Time>,
+    /// Settle: end when the IPs' kinetic energy is below this fraction of M g (z_max - z_min)
+    /// (M their mass; the DEM heap runs stop at 1e-6). With `settle_speed`, either rule ends
+    /// the stage; `settle_hold` applies to both.
+    #[serde(default)]
+    pub settle_energy: Option<f64>,
     /// End at this duration of the stage (a cap on a settle stage).
     #[serde(default)]
     pub duration: Option<Time>,

@@ -264,17 +264,27 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
         if s.stages[..i].iter().any(|o| o.name == st.name) {
             return Err(bad(&key, "duplicate stage name".into()));
         }
-        if st.settle_speed.is_none() && st.duration.is_none() && st.t_end.is_none() {
+        let settles = st.settle_speed.is_some() || st.settle_energy.is_some();
+        if !settles && st.duration.is_none() && st.t_end.is_none() {
             return Err(bad(
                 &key,
-                "needs an end: settle_speed (with duration as a cap), duration or t_end".into(),
+                "needs an end: settle_speed or settle_energy (with duration as a cap), duration or t_end"
+                    .into(),
             ));
         }
-        if st.settle_hold.is_some() && st.settle_speed.is_none() {
+        if st.settle_hold.is_some() && !settles {
             return Err(bad(
                 &format!("{key}.settle_hold"),
-                "needs settle_speed in the same stage".into(),
+                "needs settle_speed or settle_energy in the same stage".into(),
             ));
+        }
+        if let Some(f) = st.settle_energy {
+            if !(f > 0.0 && f.is_finite()) {
+                return Err(bad(
+                    &format!("{key}.settle_energy"),
+                    format!("{f}: a positive, finite fraction of M g (z_max - z_min)"),
+                ));
+            }
         }
         if let Some(t) = st.damping_time {
             if !(t.si > 0.0 && t.si.is_finite()) {
