@@ -123,6 +123,14 @@ enum Cmd {
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
+        /// Worker threads (default: rayon's, one per core or RAYON_NUM_THREADS); results do
+        /// not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// When stderr is not a terminal (batch jobs, nohup, CI): one plain progress line
+        /// every this many seconds of wall time (0: none).
+        #[arg(long, default_value_t = 30.0, value_name = "SECONDS")]
+        progress_every: f64,
     },
     /// Lay the snapshots of run folders side by side (one row per run), Fig. 4 style.
     Compare {
@@ -236,7 +244,20 @@ fn main() {
             resume,
             stop_at,
             no_figures,
-        } => {
+            threads,
+            progress_every,
+        } => (|| -> anyhow::Result<()> {
+            if let Some(n) = threads {
+                anyhow::ensure!(n >= 1, "--threads {n}: at least 1");
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .map_err(|e| anyhow::anyhow!("--threads {n}: {e}"))?;
+            }
+            anyhow::ensure!(
+                progress_every.is_finite() && progress_every >= 0.0,
+                "--progress-every {progress_every}: a number of seconds >= 0"
+            );
             let opts = grainsph::scene::run::RunOptions {
                 scene,
                 law,
@@ -246,11 +267,12 @@ fn main() {
                 resume: resume.is_some(),
                 stop_at,
                 no_figures,
+                progress_every,
             };
             grainsph::scene::run::run(&opts)
                 .map(|s| println!("{}", grainsph::scene::run::report(&s)))
                 .map_err(Into::into)
-        }
+        })(),
         Cmd::Compare { runs, out, title } => grainsph::scene::run::compare(&runs, &out, &title)
             .map(|p| println!("figure {}", p.display()))
             .map_err(Into::into),

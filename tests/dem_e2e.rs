@@ -1,6 +1,7 @@
 //! End to end: a tiny deck (300 spheres, isotropic compression of a periodic cell, about a
 //! second) runs through LIGGGHTS and `grainsph ingest`; the ingested density and stress must
-//! match the engine's own time series. Skipped, with a notice, when `liggghts` is not on PATH.
+//! match the engine's own time series. Skipped, with a notice, when `liggghts` is not on PATH,
+//! except under `CI=true`, where it fails.
 
 use grainsph::samples::read_csv_file;
 use std::path::{Path, PathBuf};
@@ -42,6 +43,12 @@ fn ingest(dir: &Path, files: &[&str], out: &str) -> Vec<grainsph::samples::Sampl
 #[test]
 fn liggghts_tiny_run_ingests_to_engine_density_and_stress() {
     if !on_path("liggghts") {
+        // On CI the engine is part of the contract (`.ci/run` installs it): a missing engine
+        // fails there instead of passing silently.
+        assert!(
+            std::env::var("CI").map_or(true, |v| v != "true"),
+            "liggghts not on PATH under CI=true: make deps installs it"
+        );
         eprintln!(
             "NOTICE: liggghts not on PATH: end-to-end DEM test skipped (make deps installs it)"
         );

@@ -92,6 +92,9 @@ pub struct RunOptions {
     pub stop_at: Option<f64>,
     /// Skip the PNG figures (tests).
     pub no_figures: bool,
+    /// Seconds of wall time between plain progress lines on stderr when it is not a
+    /// terminal (0: none; on a terminal the progress bar shows instead).
+    pub progress_every: f64,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
@@ -1013,7 +1016,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
         t
     };
-    let bar = if opts.quiet {
+    use std::io::IsTerminal;
+    let tty = std::io::stderr().is_terminal();
+    // Batch jobs (stderr to a file or pipe): plain lines instead of a bar.
+    let plain_every =
+        (!opts.quiet && !tty && opts.progress_every > 0.0).then_some(opts.progress_every);
+    let mut last_line = std::time::Instant::now();
+    let t_run0 = solver.time();
+    let bar = if opts.quiet || !tty {
         indicatif::ProgressBar::hidden()
     } else {
         let b = indicatif::ProgressBar::new(1000);
@@ -1262,6 +1272,28 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     sps,
                     solver.particles().len()
                 ));
+            }
+            if let Some(every) = plain_every {
+                if last_line.elapsed().as_secs_f64() >= every {
+                    last_line = std::time::Instant::now();
+                    let el = wall_start.elapsed().as_secs_f64().max(1e-9);
+                    let rate = (t - t_run0) / el;
+                    let eta = if rate > 0.0 && t_total.is_finite() {
+                        format!("{:.0} s", ((t_total - t) / rate).max(0.0))
+                    } else {
+                        "unknown".to_string()
+                    };
+                    eprintln!(
+                        "{}: stage {} t = {:.4} s of {:.4} s, dt = {:.2e} s, {:.0} steps/s, {} IPs, ETA {eta}",
+                        scene.name,
+                        stg.name,
+                        t,
+                        t_total,
+                        solver.dt_limit(),
+                        (solver.steps() - steps0) as f64 / el,
+                        solver.particles().len()
+                    );
+                }
             }
         }
         rs.stage_ends

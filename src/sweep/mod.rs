@@ -266,6 +266,7 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         resume: false,
         stop_at: None,
         no_figures: !opts.variant_figures,
+        progress_every: 0.0,
     };
     let res = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

@@ -1,0 +1,74 @@
+//! `grainsph run` from a batch job: with stderr not a terminal it prints plain progress lines
+//! (stage, t, dt, steps/s, IPs, ETA), and `--threads` gives the same result as the default
+//! pool (the solver's sums are order-independent).
+use std::path::PathBuf;
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let _ = std::fs::remove_dir_all(out);
+    Command::new(env!("CARGO_BIN_EXE_grainsph"))
+        .arg("run")
+        .arg(root().join("examples/heap-2d.toml"))
+        .args(["--law"])
+        .arg(root().join("calibration/glass-200um-mu-i.json"))
+        .args([
+            "--set",
+            "resolution.h0=\"4 mm\"",
+            "--set",
+            "stages.release.duration=\"0.05 s\"",
+            "--no-figures",
+            "-o",
+        ])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn batch_progress_lines_and_threads() {
+    let base = std::env::temp_dir().join(format!("grainsph-runcli-{}", std::process::id()));
+    let a = base.join("one");
+    let o = run(&a, &["--threads", "1", "--progress-every", "1e-9"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("heap-2d: stage "))
+        .unwrap_or_else(|| panic!("no progress line in: {err}"));
+    for part in [" t = ", " dt = ", " steps/s, ", " IPs, ETA "] {
+        assert!(line.contains(part), "{line}");
+    }
+    let b = base.join("default");
+    let o = run(&b, &["--progress-every", "0"]);
+    assert!(o.status.success());
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("heap-2d: stage "),
+        "progress lines with --progress-every 0"
+    );
+    // The solver state of the final checkpoint (positions, velocities, densities, strains).
+    let state = |d: &std::path::Path| -> serde_json::Value {
+        let c: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("checkpoint.json")).unwrap())
+                .unwrap();
+        c["solver"]["state"].clone()
+    };
+    let (pa, pb) = (
+        std::fs::read_to_string(a.join("summary.json")).unwrap(),
+        std::fs::read_to_string(b.join("summary.json")).unwrap(),
+    );
+    let ja: serde_json::Value = serde_json::from_str(&pa).unwrap();
+    let jb: serde_json::Value = serde_json::from_str(&pb).unwrap();
+    assert_eq!(ja["steps"], jb["steps"]);
+    let (sa, sb) = (state(&a), state(&b));
+    assert!(sa.is_object() && !sa.as_object().unwrap().is_empty());
+    assert!(sa == sb, "final states differ between 1 thread and the default pool");
+    let bad = run(&base.join("bad"), &["--threads", "0"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--threads 0"));
+    let _ = std::fs::remove_dir_all(&base);
+}
