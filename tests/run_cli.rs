@@ -66,7 +66,10 @@ fn batch_progress_lines_and_threads() {
     assert_eq!(ja["steps"], jb["steps"]);
     let (sa, sb) = (state(&a), state(&b));
     assert!(sa.is_object() && !sa.as_object().unwrap().is_empty());
-    assert!(sa == sb, "final states differ between 1 thread and the default pool");
+    assert!(
+        sa == sb,
+        "final states differ between 1 thread and the default pool"
+    );
     let bad = run(&base.join("bad"), &["--threads", "0"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--threads 0"));

@@ -3,8 +3,10 @@
 //!
 //! Layout: root attribute `provenance` (JSON: law, scene, code version, parameters); group
 //! `/frames/NNNNNN` per output time with attribute `time` (s) and datasets `positions` (N x 3, m),
-//! `velocities` (N x 3, m/s), scalar fields (N) and symmetric tensors (N x 6, order xx yy zz xy yz zx).
-//! N may change between frames (outflow removes particles).
+//! `velocities` (N x 3, m/s), scalar fields (N) and symmetric tensors (N x 6, order xx yy zz xy yz zx);
+//! `id` (N, unsigned) names each row's IP, so a row follows its IP across frames (rows are
+//! re-sorted between frames). Every dataset carries a `units` attribute (the frame's `time` in
+//! s). N may change between frames (outflow removes particles).
 
 use super::OutputError;
 use hdf5::types::VarLenUnicode;
@@ -24,11 +26,17 @@ pub struct Frame<'a> {
     pub scalars: Vec<(&'a str, &'a [f64])>,
     /// Symmetric tensors (name, xx yy zz xy yz zx), e.g. stress, strain.
     pub tensors: Vec<(&'a str, &'a [[f64; 6]])>,
+    /// IP ids, one per row (empty: no `id` dataset).
+    pub ids: &'a [u64],
+    /// Units of the fields (name, unit), written as each dataset's `units` attribute;
+    /// positions are m.
+    pub units: &'a [(&'a str, &'a str)],
 }
 
 struct FrameIndex {
     time: f64,
     n: usize,
+    ids: bool,
     vectors: Vec<String>,
     scalars: Vec<String>,
     tensors: Vec<String>,
@@ -106,6 +114,9 @@ impl SeriesWriter {
         for (name, v) in &f.tensors {
             check(name, v.len())?;
         }
+        if !f.ids.is_empty() {
+            check("id", f.ids.len())?;
+        }
         let e = h5err(&self.h5_path);
         let g = self
             .file
@@ -119,6 +130,27 @@ impl SeriesWriter {
             .map_err(&e)?
             .write_scalar(&f.time)
             .map_err(&e)?;
+        let unit_of = |name: &str| -> &str {
+            if name == "positions" {
+                return "m";
+            }
+            f.units
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map_or("1", |(_, u)| *u)
+        };
+        let label = |ds: &hdf5::Dataset, name: &str| -> Result<(), OutputError> {
+            let u = VarLenUnicode::from_str(unit_of(name)).map_err(|err| OutputError::Hdf5 {
+                path: self.h5_path.clone(),
+                msg: format!("unit of {name}: {err}"),
+            })?;
+            ds.new_attr::<VarLenUnicode>()
+                .shape(())
+                .create("units")
+                .map_err(&e)?
+                .write_scalar(&u)
+                .map_err(&e)
+        };
         let put = |name: &str, cols: usize, flat: &[f64]| -> Result<(), OutputError> {
             let ds = g
                 .new_dataset::<f64>()
@@ -128,7 +160,7 @@ impl SeriesWriter {
             if n > 0 {
                 ds.write_raw(flat).map_err(&e)?;
             }
-            Ok(())
+            label(&ds, name)
         };
         put("positions", 3, f.positions.as_flattened())?;
         for (name, v) in &f.vectors {
@@ -143,14 +175,21 @@ impl SeriesWriter {
             if n > 0 {
                 ds.write_raw(v).map_err(&e)?;
             }
+            label(&ds, name)?;
         }
         for (name, v) in &f.tensors {
             put(name, 6, v.as_flattened())?;
+        }
+        if !f.ids.is_empty() {
+            let ds = g.new_dataset::<u64>().shape([n]).create("id").map_err(&e)?;
+            ds.write_raw(f.ids).map_err(&e)?;
+            label(&ds, "id")?;
         }
         self.file.flush().map_err(&e)?;
         self.index.push(FrameIndex {
             time: f.time,
             n,
+            ids: !f.ids.is_empty(),
             vectors: f.vectors.iter().map(|v| v.0.to_string()).collect(),
             scalars: f.scalars.iter().map(|v| v.0.to_string()).collect(),
             tensors: f.tensors.iter().map(|v| v.0.to_string()).collect(),
@@ -207,6 +246,13 @@ impl SeriesWriter {
                     );
                 }
             }
+            if fr.ids {
+                let _ = writeln!(
+                    x,
+                    "<Attribute Name=\"id\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"{}\" NumberType=\"UInt\" Precision=\"8\" Format=\"HDF\">{h5}:/frames/{k:06}/id</DataItem></Attribute>",
+                    fr.n
+                );
+            }
             x.push_str("</Grid>\n");
         }
         x.push_str("</Grid>\n</Domain>\n</Xdmf>\n");
@@ -244,6 +290,8 @@ mod tests {
                     vectors: vec![("velocities", &vel)],
                     scalars: vec![("density", &rho)],
                     tensors: vec![("stress", &sig)],
+                    ids: &[7, 3],
+                    units: &[("velocities", "m/s"), ("stress", "Pa")],
                 })
                 .unwrap();
             }
@@ -265,7 +313,27 @@ mod tests {
             g.dataset("density").unwrap().read_raw::<f64>().unwrap(),
             rho
         );
+        assert_eq!(g.dataset("id").unwrap().read_raw::<u64>().unwrap(), [7, 3]);
+        let unit = |d: &str| -> String {
+            let a: VarLenUnicode = g
+                .dataset(d)
+                .unwrap()
+                .attr("units")
+                .unwrap()
+                .read_scalar()
+                .unwrap();
+            a.as_str().to_string()
+        };
+        assert_eq!(unit("positions"), "m");
+        assert_eq!(unit("velocities"), "m/s");
+        assert_eq!(unit("stress"), "Pa");
+        assert_eq!(
+            unit("density"),
+            "1",
+            "a field without a declared unit is dimensionless"
+        );
         let x = std::fs::read_to_string(base.with_extension("xdmf")).unwrap();
+        assert!(x.contains("run.h5:/frames/000001/id") && x.contains("NumberType=\"UInt\""));
         assert_eq!(x.matches("<Grid Name=\"t").count(), 2);
         assert!(x.contains("run.h5:/frames/000001/stress") && x.contains("Tensor6"));
         std::fs::remove_dir_all(&dir).ok();
@@ -283,6 +351,8 @@ mod tests {
                 vectors: vec![],
                 scalars: vec![("density", &[1.0, 2.0])],
                 tensors: vec![],
+                ids: &[],
+                units: &[],
             })
             .unwrap_err();
         assert!(

@@ -642,7 +642,12 @@ struct RunState {
     air: Option<Value>,
 }
 
-fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -> FrameData {
+fn frame_fields<L: ConstitutiveLaw>(
+    s: &Solver<L>,
+    fields: &[String],
+    m0: f64,
+    two_d: bool,
+) -> FrameData {
     let p = s.particles();
     let n = p.len();
     let want = |f: &str| fields.iter().any(|x| x == f);
@@ -656,12 +661,38 @@ fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -
             m[(2, 0)],
         ]
     };
+    // The stress array is from the last evaluation: before the first one (the initial frame)
+    // and after an outflow removal until the next one it does not cover every IP; the frame
+    // then leaves the stress (and what derives from it) out rather than misalign or pad.
     let stress = s.stress();
+    let sigma: Vec<[f64; 6]> = if want("stress") && stress.len() == n {
+        stress.iter().map(t6).collect()
+    } else {
+        vec![]
+    };
+    // p = tr(sigma)/3 and q = sqrt(3 J2) (compression positive); q/p is 0 where p <= 0
+    // (a stress-free IP has no stress ratio).
+    let mut pressure = Vec::with_capacity(sigma.len());
+    let mut q = Vec::with_capacity(sigma.len());
+    let mut q_over_p = Vec::with_capacity(sigma.len());
+    for m in stress.iter().take(sigma.len()) {
+        let pm = m.trace() / 3.0;
+        let dev = m - Matrix3::identity() * pm;
+        let qm = (1.5 * dev.norm_squared()).sqrt();
+        pressure.push(pm);
+        q.push(qm);
+        q_over_p.push(if pm > 0.0 { qm / pm } else { 0.0 });
+    }
     FrameData {
         time: s.time(),
         x: p.x.iter().map(|v| [v.x, v.y, v.z]).collect(),
         v: if want("velocities") {
             p.v.iter().map(|v| [v.x, v.y, v.z]).collect()
+        } else {
+            vec![]
+        },
+        speed: if want("velocities") {
+            p.v.iter().map(|v| v.norm()).collect()
         } else {
             vec![]
         },
@@ -676,21 +707,17 @@ fn frame_fields<L: ConstitutiveLaw>(s: &Solver<L>, fields: &[String], m0: f64) -
             vec![]
         },
         mass: if want("mass") { vec![m0; n] } else { vec![] },
-        // The stress array is from the last evaluation; after an outflow removal it may be
-        // shorter than the state until the next one: pad with NaN rather than misalign.
-        sigma: if want("stress") {
-            (0..n)
-                .map(|i| stress.get(i).map(t6).unwrap_or([f64::NAN; 6]))
-                .collect()
-        } else {
-            vec![]
-        },
+        sigma,
+        pressure,
+        q,
+        q_over_p,
         e: if want("strain") {
             p.e.iter().map(t6).collect()
         } else {
             vec![]
         },
-        fields: fields.to_vec(),
+        ids: p.id.clone(),
+        two_d,
     }
 }
 
@@ -698,39 +725,72 @@ struct FrameData {
     time: f64,
     x: Vec<[f64; 3]>,
     v: Vec<[f64; 3]>,
+    speed: Vec<f64>,
     rho: Vec<f64>,
     h: Vec<f64>,
     mass: Vec<f64>,
     sigma: Vec<[f64; 6]>,
+    pressure: Vec<f64>,
+    q: Vec<f64>,
+    q_over_p: Vec<f64>,
     e: Vec<[f64; 6]>,
-    fields: Vec<String>,
+    ids: Vec<u64>,
+    two_d: bool,
 }
 
 impl FrameData {
     fn write(&self, w: &mut SeriesWriter) -> Result<(), OutputError> {
-        let has = |f: &str| self.fields.iter().any(|x| x == f);
+        // A field is written when it was gathered (empty: not asked for, or not available).
         let mut vectors = vec![];
-        if has("velocities") {
+        if !self.v.is_empty() {
             vectors.push(("velocities", self.v.as_slice()));
         }
         let mut scalars = vec![];
-        for (name, v) in [("density", &self.rho), ("h", &self.h), ("mass", &self.mass)] {
-            if has(name) {
+        for (name, v) in [
+            ("speed", &self.speed),
+            ("density", &self.rho),
+            ("h", &self.h),
+            ("mass", &self.mass),
+            ("pressure", &self.pressure),
+            ("q", &self.q),
+            ("q_over_p", &self.q_over_p),
+        ] {
+            if !v.is_empty() {
                 scalars.push((name, v.as_slice()));
             }
         }
         let mut tensors = vec![];
         for (name, v) in [("stress", &self.sigma), ("strain", &self.e)] {
-            if has(name) {
+            if !v.is_empty() {
                 tensors.push((name, v.as_slice()));
             }
         }
+        let (density_unit, mass_unit) = if self.two_d {
+            ("kg/m^3", "kg/m")
+        } else {
+            ("kg/m^3", "kg")
+        };
+        let units = [
+            ("velocities", "m/s"),
+            ("speed", "m/s"),
+            ("density", density_unit),
+            ("h", "m"),
+            ("mass", mass_unit),
+            ("stress", "Pa"),
+            ("pressure", "Pa"),
+            ("q", "Pa"),
+            ("q_over_p", "1"),
+            ("strain", "1"),
+            ("id", "1"),
+        ];
         w.write(&Frame {
             time: self.time,
             positions: &self.x,
             vectors,
             scalars,
             tensors,
+            ids: &self.ids,
+            units: &units,
         })
     }
 }
@@ -1126,7 +1186,13 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 }
             }
             if t >= rs.next_output - 1e-12 {
-                frame_fields(&solver, &scene.output.fields, m0).write(&mut series)?;
+                frame_fields(
+                    &solver,
+                    &scene.output.fields,
+                    m0,
+                    scene.domain.dimension == Dimensionality::TwoD,
+                )
+                .write(&mut series)?;
                 if let (Some(sl), Some(_)) = (&slit, rs.t_open) {
                     let p = solver.particles();
                     let half = 0.5 * (sl.3 - sl.2);
