@@ -75,3 +75,28 @@ fn batch_progress_lines_and_threads() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--threads 0"));
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// A scene refused by validation (a name with a path in it) exits non-zero, names the key and
+/// leaves no OUTDIR behind, and nothing is written where the name points.
+#[test]
+fn a_refused_scene_writes_nothing() {
+    let base = std::env::temp_dir().join(format!("grainsph-refused-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let out = base.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_grainsph"))
+        .arg("run")
+        .arg(root().join("examples/heap-2d.toml"))
+        .args(["--set", "name=\"../victim\"", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("name") && err.contains("plain file name"),
+        "{err}"
+    );
+    assert!(!out.exists(), "OUTDIR created for a refused scene");
+    assert!(!base.join("victim.h5").exists());
+    let _ = std::fs::remove_dir_all(&base);
+}

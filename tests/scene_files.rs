@@ -182,3 +182,58 @@ fn a_settle_energy_that_is_not_a_positive_fraction_is_rejected() {
         );
     }
 }
+
+/// Names that become output file names must be plain file names (nothing written outside
+/// OUTDIR), and stage times, speeds and intervals must be positive and finite: each rejected
+/// before any work, naming the key.
+#[test]
+fn hostile_names_and_times_are_rejected_naming_the_key() {
+    let cases: &[(&str, &str)] = &[
+        ("name=\"../victim/keep\"", "name"),
+        ("name=\"a/b\"", "name"),
+        ("name=\"a\\\\b\"", "name"),
+        ("name=\"..\"", "name"),
+        ("name=\"\"", "name"),
+        ("name=\"bell\\u0007\"", "name"),
+        (
+            "stages.discharge.duration=\"-1 s\"",
+            "stages.discharge.duration",
+        ),
+        (
+            "stages.discharge.duration=\"0 s\"",
+            "stages.discharge.duration",
+        ),
+        (
+            "stages.discharge.t_end=\"-0.5 s\"",
+            "stages.discharge.t_end",
+        ),
+        (
+            "stages.settle.settle_hold=\"-5 ms\"",
+            "stages.settle.settle_hold",
+        ),
+        (
+            "stages.settle.settle_speed=\"-1 mm/s\"",
+            "stages.settle.settle_speed",
+        ),
+        (
+            "output.checkpoint_interval=\"0 s\"",
+            "output.checkpoint_interval",
+        ),
+        ("stages.discharge.name=\"../x\"", "stages.../x"),
+    ];
+    for (set, key_want) in cases {
+        let err = scene::load(&example("hopper.toml"), &[law_override(), set.to_string()])
+            .expect_err(set);
+        assert!(
+            matches!(&err, SceneError::Invalid { key, .. } if key == key_want),
+            "{set}: {err}"
+        );
+    }
+    // A part name that would become heap-NAME-profile.csv.
+    let text = hopper_text().replace("[geometry.slit]", "[geometry.\"../slit\"]");
+    let err = load_text(&text).unwrap_err();
+    assert!(
+        matches!(&err, SceneError::Invalid { key, .. } if key == "geometry.../slit"),
+        "{err}"
+    );
+}

@@ -890,7 +890,6 @@ fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<(), RunError> {
 /// Run a scene (or resume one) and return the summary that was written to `OUT/summary.json`.
 pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let out = &opts.out;
-    std::fs::create_dir_all(out).map_err(io(out))?;
     let ck_path = out.join("checkpoint.json");
     let resumed: Option<RunState> = if opts.resume {
         let text = std::fs::read_to_string(&ck_path).map_err(io(&ck_path))?;
@@ -939,6 +938,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let law_sha = sha256_file(&loaded.law_path).map_err(io(&loaded.law_path))?;
     let law_status = AnyLaw::status_of(&loaded.law_path)?;
     let st = setup(loaded)?;
+    // OUTDIR only once the scene is valid and built: a refused scene leaves no folder.
+    std::fs::create_dir_all(out).map_err(io(out))?;
     let scene = st.loaded.scene.clone();
     let m0 = st.m0;
     let h0 = st.h0;

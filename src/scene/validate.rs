@@ -57,6 +57,40 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             Err(bad(key, format!("must be positive, got {v}")))
         }
     };
+    // Names that become file names inside OUTDIR (NAME.h5, heap-PART-profile.csv, ...): plain
+    // file names only, so nothing is written outside OUTDIR.
+    let plain = |key: &str, name: &str| -> Result<(), SceneError> {
+        let why = if name.is_empty() {
+            Some("is empty")
+        } else if name == "." || name == ".." || name.contains("..") {
+            Some("contains '..'")
+        } else if name.contains('/') || name.contains('\\') {
+            Some("contains a path separator")
+        } else if name.chars().any(|c| c.is_control()) {
+            Some("contains a control character")
+        } else if name.len() > 200 {
+            Some("is longer than 200 bytes")
+        } else {
+            None
+        };
+        match why {
+            Some(w) => Err(bad(
+                key,
+                format!("{name:?} {w}: it names output files, so it must be a plain file name"),
+            )),
+            None => Ok(()),
+        }
+    };
+    plain("name", &s.name)?;
+    for k in s.geometry.keys() {
+        plain(&format!("geometry.{k}"), k)?;
+    }
+    for k in s.sources.keys() {
+        plain(&format!("sources.{k}"), k)?;
+    }
+    for st in &s.stages {
+        plain(&format!("stages.{}", st.name), &st.name)?;
+    }
     positive("grains.diameter", s.grains.diameter.si)?;
     positive("grains.density", s.grains.density.si)?;
     if !l.law_path.is_file() {
@@ -286,6 +320,25 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 ));
             }
         }
+        for (k, t) in [
+            ("duration", st.duration),
+            ("t_end", st.t_end),
+            ("settle_hold", st.settle_hold),
+        ] {
+            if let Some(t) = t {
+                // settle_hold may be 0 (the paper's rule: the first instant all are slow).
+                let ok = t.si.is_finite() && (t.si > 0.0 || (k == "settle_hold" && t.si == 0.0));
+                if !ok {
+                    return Err(bad(
+                        &format!("{key}.{k}"),
+                        format!("{} s: a positive, finite time", t.si),
+                    ));
+                }
+            }
+        }
+        if let Some(v) = st.settle_speed {
+            positive(&format!("{key}.settle_speed"), v.si)?;
+        }
         if let Some(t) = st.damping_time {
             if !(t.si > 0.0 && t.si.is_finite()) {
                 return Err(bad(
@@ -318,5 +371,8 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
         }
     }
     positive("output.interval", s.output.interval.si)?;
+    if let Some(c) = s.output.checkpoint_interval {
+        positive("output.checkpoint_interval", c.si)?;
+    }
     Ok(())
 }
