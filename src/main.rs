@@ -258,6 +258,14 @@ fn main() {
                 progress_every.is_finite() && progress_every >= 0.0,
                 "--progress-every {progress_every}: a number of seconds >= 0"
             );
+            // SIGTERM (a scheduler's time limit) or SIGINT (Ctrl-C): checkpoint at the next
+            // step and exit non-zero; a second SIGINT exits at once.
+            let interrupt = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            #[cfg(unix)]
+            for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+                signal_hook::flag::register_conditional_shutdown(sig, 130, interrupt.clone())?;
+                signal_hook::flag::register(sig, interrupt.clone())?;
+            }
             let opts = grainsph::scene::run::RunOptions {
                 scene,
                 law,
@@ -268,6 +276,7 @@ fn main() {
                 stop_at,
                 no_figures,
                 progress_every,
+                interrupt: Some(interrupt),
             };
             grainsph::scene::run::run(&opts)
                 .map(|s| println!("{}", grainsph::scene::run::report(&s)))

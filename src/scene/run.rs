@@ -62,6 +62,20 @@ pub enum RunError {
         /// `OUTDIR/failure-checkpoint.json`.
         checkpoint: PathBuf,
     },
+    /// A signal stopped the run; its state is in the checkpoint.
+    #[error(
+        "interrupted at t = {time:.6} s; checkpoint written to {}: continue with `grainsph run --resume {}`",
+        checkpoint.display(),
+        out.display()
+    )]
+    Interrupted {
+        /// Simulation time of the checkpoint, s.
+        time: f64,
+        /// `OUTDIR/checkpoint.json`.
+        checkpoint: PathBuf,
+        /// OUTDIR.
+        out: PathBuf,
+    },
     /// The scene asks for something the runner does not implement.
     #[error("{key}: {msg}")]
     Unsupported {
@@ -95,6 +109,9 @@ pub struct RunOptions {
     /// Seconds of wall time between plain progress lines on stderr when it is not a
     /// terminal (0: none; on a terminal the progress bar shows instead).
     pub progress_every: f64,
+    /// Set (by a SIGTERM/SIGINT handler) to stop at the next step: the run writes its
+    /// checkpoint and returns [`RunError::Interrupted`].
+    pub interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> RunError + '_ {
@@ -1098,6 +1115,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let mut last_draw = std::time::Instant::now();
     let mut figures: Vec<String> = vec![];
     let mut stopped_early = false;
+    let mut interrupted = false;
     let vmax = |s: &Solver<AnyLaw>| {
         s.particles()
             .v
@@ -1224,6 +1242,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                         }
                     }
                 }
+            }
+            let signalled = opts
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed));
+            if signalled {
+                interrupted = true;
+                break 'stages;
             }
             if t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts) {
                 rs.solver = solver.checkpoint();
@@ -1376,6 +1402,13 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     saved.air = solver.coupling().and_then(|c| c.save_state());
     saved.wall_time_before = wall;
     write_json(&ck_path, &saved)?;
+    if interrupted {
+        return Err(RunError::Interrupted {
+            time: solver.time(),
+            checkpoint: ck_path.clone(),
+            out: out.clone(),
+        });
+    }
     if stopped_early {
         return Ok(
             json!({"stopped_at": solver.time(), "checkpoint": ck_path.display().to_string()}),

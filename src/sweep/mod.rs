@@ -267,6 +267,7 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         stop_at: None,
         no_figures: !opts.variant_figures,
         progress_every: 0.0,
+        interrupt: None,
     };
     let res = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
