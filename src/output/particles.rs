@@ -58,6 +58,26 @@ fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
     }
 }
 
+/// Write the text attribute `name` = `value` on a file, group or dataset.
+fn text_attr(
+    loc: &hdf5::Location,
+    name: &str,
+    value: &str,
+    path: &Path,
+) -> Result<(), OutputError> {
+    let e = h5err(path);
+    let v = VarLenUnicode::from_str(value).map_err(|err| OutputError::Hdf5 {
+        path: path.to_path_buf(),
+        msg: format!("attribute {name}: {err}"),
+    })?;
+    loc.new_attr::<VarLenUnicode>()
+        .shape(())
+        .create(name)
+        .map_err(&e)?
+        .write_scalar(&v)
+        .map_err(&e)
+}
+
 impl SeriesWriter {
     /// Create `base.h5` and `base.xdmf` (overwriting), recording `provenance` (JSON text).
     pub fn create(base: &Path, provenance: &str) -> Result<Self, OutputError> {
@@ -65,16 +85,7 @@ impl SeriesWriter {
         let xdmf_path = base.with_extension("xdmf");
         let e = h5err(&h5_path);
         let file = hdf5::File::create(&h5_path).map_err(&e)?;
-        let s = VarLenUnicode::from_str(provenance).map_err(|err| OutputError::Hdf5 {
-            path: h5_path.clone(),
-            msg: format!("provenance string: {err}"),
-        })?;
-        file.new_attr::<VarLenUnicode>()
-            .shape(())
-            .create("provenance")
-            .map_err(&e)?
-            .write_scalar(&s)
-            .map_err(&e)?;
+        text_attr(&file, "provenance", provenance, &h5_path)?;
         file.create_group("frames").map_err(&e)?;
         drop(e);
         Ok(SeriesWriter {
@@ -140,16 +151,7 @@ impl SeriesWriter {
                 .map_or("1", |(_, u)| *u)
         };
         let label = |ds: &hdf5::Dataset, name: &str| -> Result<(), OutputError> {
-            let u = VarLenUnicode::from_str(unit_of(name)).map_err(|err| OutputError::Hdf5 {
-                path: self.h5_path.clone(),
-                msg: format!("unit of {name}: {err}"),
-            })?;
-            ds.new_attr::<VarLenUnicode>()
-                .shape(())
-                .create("units")
-                .map_err(&e)?
-                .write_scalar(&u)
-                .map_err(&e)
+            text_attr(ds, "units", unit_of(name), &self.h5_path)
         };
         let put = |name: &str, cols: usize, flat: &[f64]| -> Result<(), OutputError> {
             let ds = g
