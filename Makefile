@@ -22,6 +22,7 @@ build: deps
 test: deps
 	$(CARGO) fmt --check
 	$(CARGO) clippy --release --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps
 	$(CARGO) test --release
 
 # Benchmarks (figures in the README): SPH stepping, DEM ingest speed, calibration time, law cost.

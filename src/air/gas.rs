@@ -30,7 +30,7 @@ use super::pcg::{self, SolveReport, SpdOperator};
 use super::AirError;
 use crate::sph::Boundaries;
 
-/// A uniform grid of n[0] x n[1] x n[2] cells of size d over [lo, lo + n d].
+/// A uniform grid of `n[0] x n[1] x n[2]` cells of size d over `[lo, lo + n d]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     /// Cells per axis.

@@ -27,7 +27,7 @@ pub struct IngestArgs {
     #[arg(long, value_name = "RHO0", conflicts_with = "reference")]
     pub reference_density: Option<f64>,
     /// Column meaning: FILE:COLUMN=MEANING, COLUMN a header name or 1-based index
-    /// (repeatable), e.g. --map cell.txt:c_p[1]=pxx.
+    /// (repeatable), e.g. `--map cell.txt:c_p[1]=pxx`.
     #[arg(long = "map", value_name = "FILE:COL=MEANING")]
     pub map: Vec<String>,
     /// No progress bar.

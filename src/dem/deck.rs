@@ -52,7 +52,7 @@ pub struct FixPrint {
 pub struct FixAveTime {
     /// Fix ID.
     pub id: String,
-    /// Values averaged (c_ID[k], v_name, ...).
+    /// Values averaged (`c_ID[k]`, `v_name`, ...).
     pub values: Vec<String>,
     /// Output file, if any.
     pub file: Option<String>,

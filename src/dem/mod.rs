@@ -6,7 +6,7 @@
 //! deck: computes, variables, `fix print` templates, restarts, grain and contact parameters).
 //! [`meaning`] decides what each column is; [`kinematics`] and [`stress`] hold the pure
 //! continuum formulas; [`homogenise`] joins everything into samples; [`cli`] is the
-//! `grainsph ingest` entry point and [`bench`] measures reader speed.
+//! `grainsph ingest` entry point and [`bench`](mod@bench) measures reader speed.
 
 pub mod bench;
 pub mod cli;

@@ -1,4 +1,4 @@
-//! Physical quantities in scene files: a bare number is SI; a string "<number> <unit>" names
+//! Physical quantities in scene files: a bare number is SI; a string `"<number> <unit>"` names
 //! its unit, and a unit of the wrong dimension is an error that lists the allowed ones.
 
 use serde::de::{self, Deserializer, Visitor};
@@ -107,7 +107,7 @@ pub type Accel = Quantity<AccelDim>;
 /// A dynamic viscosity (Pa s).
 pub type Viscosity = Quantity<ViscosityDim>;
 
-/// Parse "<number> <unit>" (or a bare number, SI) for dimension `D`.
+/// Parse `"<number> <unit>"` (or a bare number, SI) for dimension `D`.
 pub fn parse_quantity<D: Dimension>(s: &str) -> Result<f64, String> {
     let s = s.trim();
     let split = s.find(|c: char| c.is_whitespace()).unwrap_or(s.len());

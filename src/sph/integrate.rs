@@ -16,7 +16,7 @@ pub trait OdeState: Clone + Send {
     fn set_position_rate_from(&mut self, y: &Self);
     /// self = o (reusing storage).
     fn copy_from(&mut self, o: &Self);
-    /// Reorder (and possibly shrink): new[k] = old[perm[k]].
+    /// Reorder (and possibly shrink): `new[k] = old[perm[k]]`.
     fn permute(&mut self, perm: &[usize]);
 }
 

@@ -9,7 +9,7 @@
 //! - [`boundary`]: walls with mirrored ghosts, periodic axes, outflow.
 //! - [`watchdog`]: stop with a diagnosis on non-finite or runaway values.
 //! - [`coupling`]: the hook for another phase (air): an extra acceleration per step.
-//! - [`solver`]: settings and the step driver; [`bench`]: the benchmark;
+//! - [`solver`]: settings and the step driver; [`bench`](mod@bench): the benchmark;
 //!   [`testing`]: simple documented laws for tests and the benchmark.
 //!
 //! A scene builds [`Particles`], [`Boundaries`] and [`Settings`], creates a [`Solver`] for
