@@ -12,35 +12,15 @@ use grainsph::scene::run::{run, RunOptions};
 use nalgebra::Matrix3;
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::Lcg;
+
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn shipped() -> YuuUmekage {
     LawFile::load_law(&root().join("calibration/glass-200um.json")).unwrap()
-}
-
-/// Deterministic uniform numbers in [-1, 1) (a 64-bit LCG).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-    fn sym(&mut self, scale: f64, bias: f64) -> Matrix3<f64> {
-        let mut m = Matrix3::zeros();
-        for i in 0..3 {
-            for j in i..3 {
-                let v = scale * self.next() + if i == j { bias } else { 0.0 };
-                m[(i, j)] = v;
-                m[(j, i)] = v;
-            }
-        }
-        m
-    }
 }
 
 /// Without the new options the law is the printed one bitwise: the carried stress, wave

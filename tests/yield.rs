@@ -9,36 +9,15 @@ use grainsph::samples::Sample;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::path::{Path, PathBuf};
 
+mod common;
+use common::Lcg;
+
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn shipped_path() -> PathBuf {
     root().join("calibration/glass-200um.json")
-}
-
-/// Deterministic uniform numbers in [-1, 1) (a 64-bit LCG: no dependency, reproducible).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-    /// A random symmetric stress, kPa scale, biased to compression (mean ~ +20 kPa).
-    fn stress(&mut self) -> Matrix3<f64> {
-        let mut s = Matrix3::zeros();
-        for i in 0..3 {
-            for j in i..3 {
-                let v = 3e4 * self.next() + if i == j { 2e4 } else { 0.0 };
-                s[(i, j)] = v;
-                s[(j, i)] = v;
-            }
-        }
-        s
-    }
 }
 
 const M: f64 = 0.99;
@@ -52,7 +31,7 @@ fn return_map_lands_on_the_cone_keeps_p_and_leaves_admissible_states_bitwise() {
     let mut rng = Lcg(42);
     let (mut kept, mut scaled, mut zeroed) = (0, 0, 0);
     for _ in 0..20000 {
-        let s = rng.stress();
+        let s = rng.sym(3e4, 2e4);
         let (p, q) = invariants(&s);
         let (out, act) = cap.apply(&s);
         match act {
@@ -101,7 +80,7 @@ fn cap_commutes_with_rotation() {
     let cap = DruckerPrager { m: M };
     let mut rng = Lcg(7);
     for _ in 0..2000 {
-        let s = rng.stress();
+        let s = rng.sym(3e4, 2e4);
         let axis = Vector3::new(rng.next(), rng.next(), rng.next() + 1.5);
         let r = Rotation3::from_axis_angle(
             &nalgebra::Unit::new_normalize(axis),
@@ -129,7 +108,7 @@ fn capped_psd_stress_stays_psd() {
     assert!((q2 / p2 - M).abs() < 1e-12);
     let mut rng = Lcg(3);
     for _ in 0..2000 {
-        let a = rng.stress();
+        let a = rng.sym(3e4, 2e4);
         let s = a * a.transpose() / 3e4; // PSD
         let ev = cap.apply(&s).0.symmetric_eigenvalues();
         assert!(ev.min() >= -1e-12 * s.norm(), "{ev}");

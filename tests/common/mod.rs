@@ -1,0 +1,28 @@
+//! Helpers shared by the integration tests.
+use nalgebra::Matrix3;
+
+/// Deterministic uniform numbers in [-1, 1) (a 64-bit LCG: no dependency, reproducible).
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    /// The next number in [-1, 1).
+    pub fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+    /// A random symmetric tensor: entries `scale` x U[-1, 1), `bias` added on the diagonal.
+    pub fn sym(&mut self, scale: f64, bias: f64) -> Matrix3<f64> {
+        let mut m = Matrix3::zeros();
+        for i in 0..3 {
+            for j in i..3 {
+                let v = scale * self.next() + if i == j { bias } else { 0.0 };
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        m
+    }
+}
