@@ -782,15 +782,12 @@ impl FrameData {
                 tensors.push((name, v.as_slice()));
             }
         }
-        let (density_unit, mass_unit) = if self.two_d {
-            ("kg/m^3", "kg/m")
-        } else {
-            ("kg/m^3", "kg")
-        };
+        // A 2D IP is a prism of unit depth: its mass is per metre, its density still kg/m^3.
+        let mass_unit = if self.two_d { "kg/m" } else { "kg" };
         let units = [
             ("velocities", "m/s"),
             ("speed", "m/s"),
-            ("density", density_unit),
+            ("density", "kg/m^3"),
             ("h", "m"),
             ("mass", mass_unit),
             ("stress", "Pa"),
