@@ -58,7 +58,7 @@ demo: build
 	$(BIN) run examples/heap-2d.toml --law $(MUI) $(HEAP_SET) -o $(DEMO)/heap-mu-i
 	$(CARGO) run --release --quiet --example heap_overlay -- $(DEMO)/heap-dem-vs-sph.png \
 	  "DEM s1=dem-data/heap/results/heap_s1/profile.csv" "DEM s2=dem-data/heap/results/heap_s2/profile.csv" \
-	  "SPH Yuu-Umekage (printed)=$(DEMO)/heap-yuu-umekage/heap-block-profile.csv" \
+	  "SPH Yuu-Umekage=$(DEMO)/heap-yuu-umekage/heap-block-profile.csv" \
 	  "SPH mu(I)=$(DEMO)/heap-mu-i/heap-block-profile.csv"
 	@echo
 	@echo "demo outputs in $(DEMO)/:"
@@ -85,4 +85,5 @@ samples: build
 # Refit the shipped law from dem-data/samples.csv (seconds): law, report and plots in calibration/.
 calibrate: build
 	$(BIN) fit calibration/glass-200um.toml -o calibration/glass-200um.json
+	$(BIN) fit calibration/glass-200um-monotonic.toml -o calibration/glass-200um-monotonic.json
 	$(BIN) fit calibration/glass-200um-mu-i.toml -o calibration/glass-200um-mu-i.json

@@ -23,14 +23,17 @@ fn shipped() -> YuuUmekage {
     LawFile::load_law(&root().join("calibration/glass-200um.json")).unwrap()
 }
 
+/// The monotonic-loading reading (no plasticity block).
+const MONOTONIC: &str = "calibration/glass-200um-monotonic.json";
+
 /// Without the new options the law is the printed one bitwise: the carried stress, wave
-/// speed, transport and projection of the shipped file equal the rule written out by hand
-/// (reset at rho_0, law, tension cutoff, cap), through the registry too.
+/// speed, transport and projection of the monotonic-loading law file equal the rule written
+/// out by hand (reset at rho_0, law, tension cutoff, cap), through the registry too.
 #[test]
 fn printed_law_is_unchanged_bitwise_without_the_new_options() {
-    let law = shipped();
+    let law = LawFile::load_law(&root().join(MONOTONIC)).unwrap();
     assert!(law.plasticity.is_none());
-    let any = AnyLaw::load(&root().join("calibration/glass-200um.json")).unwrap();
+    let any = AnyLaw::load(&root().join(MONOTONIC)).unwrap();
     assert_eq!(any.tag(), "yuu_umekage");
     let rules = MaterialRules::default();
     let mut g = Lcg(11);
@@ -67,11 +70,15 @@ fn printed_law_is_unchanged_bitwise_without_the_new_options() {
     }
 }
 
+/// The shipped law, which carries the elasto-plastic reading (reset at phi 0.55).
 fn plastic() -> YuuUmekage {
-    let mut l = shipped();
-    l.plasticity = Some(Plasticity {
-        reset_density: 0.55 * 2500.0,
-    });
+    let l = shipped();
+    assert_eq!(
+        l.plasticity,
+        Some(Plasticity {
+            reset_density: 0.55 * 2500.0
+        })
+    );
     l
 }
 
@@ -251,6 +258,84 @@ fn a_released_block_comes_to_rest_at_the_mu_i_laws_angle() {
     let m = &s["mass_kg"];
     assert!(m["out"].as_f64().unwrap() > 0.0 && m["in_domain"].as_f64().unwrap() > 0.0);
     assert!(m["balance_error"].as_f64().unwrap().abs() < 1e-12);
+}
+
+/// A released 2D block (the DEM heap's geometry at h0 = 4 mm) of the shipped law comes to rest
+/// before the 3 s cap as a heap near the law's own angle: within 6 degrees of atan(M / sqrt 3),
+/// the slope at which a flowing layer on the yield cap q = M p arrests in plane strain
+/// (sigma_2 = p). The band is the resolution error measured at 4 mm: 24.7 deg here, 24.8 deg at
+/// 2 mm; the mu(I) law's 4 mm heap is 3.6 deg below its own angle. Both flanks stand above
+/// 18 deg: the monotonic reading (lab-frame shear rows, isotropic-compression state
+/// equation) slumps to 9 deg in the same scene (docs/law.md section 13).
+#[test]
+fn a_released_block_of_the_shipped_law_comes_to_rest_near_its_own_angle() {
+    let p = root().join("calibration/glass-200um.json");
+    let m = shipped().yield_cap.unwrap().m;
+    let own = (m / 3f64.sqrt()).atan().to_degrees();
+    let s = heap(&p, "yuu");
+    let h = &s["heaps"]["block"];
+    let a = h["angle_deg"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (a - own).abs() < 6.0,
+        "heap {a} deg vs the law's {own} deg: {h}"
+    );
+    for side in ["left", "right"] {
+        let f = h[side]["angle_deg"].as_f64().unwrap_or(f64::NAN);
+        assert!(f > 18.0, "{side} flank {f} deg: {h}");
+    }
+    let release = &s["stages"][1];
+    let t_end = release["end_time_s"].as_f64().unwrap();
+    assert!(t_end < 2.9, "the heap did not come to rest: {release}");
+    assert!(s["mass_kg"]["balance_error"].as_f64().unwrap().abs() < 1e-12);
+}
+
+/// `grainsph fit calibration/glass-200um.toml` reproduces the shipped law, and
+/// `calibration/glass-200um-monotonic.toml` its file: every coefficient, the state equation,
+/// the cap and the plasticity block to 1e-9 relative (the fit is seeded and deterministic; the
+/// tolerance allows a different summation order on another machine).
+#[test]
+fn the_fits_reproduce_the_shipped_yuu_umekage_laws() {
+    for (cfg, law) in [
+        (
+            "calibration/glass-200um.toml",
+            "calibration/glass-200um.json",
+        ),
+        ("calibration/glass-200um-monotonic.toml", MONOTONIC),
+    ] {
+        let out = std::env::temp_dir().join(format!(
+            "grainsph-refit-{}-{}.json",
+            std::process::id(),
+            cfg.len()
+        ));
+        grainsph::calibrate::run_fit(&root().join(cfg), &out, Some(false)).unwrap();
+        let a = LawFile::load_law(&out).unwrap();
+        let b = LawFile::load_law(&root().join(law)).unwrap();
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300);
+        assert_eq!(a.options, b.options, "{cfg}");
+        assert_eq!(a.plasticity, b.plasticity, "{cfg}");
+        for (x, y) in [
+            (a.state.gamma, b.state.gamma),
+            (a.state.rho_0, b.state.rho_0),
+            (a.state.rho_max, b.state.rho_max),
+            (a.b1, b.b1),
+            (a.b2, b.b2),
+            (a.yield_cap.unwrap().m, b.yield_cap.unwrap().m),
+        ] {
+            assert!(close(x, y), "{cfg}: {x} vs {y}");
+        }
+        for k in 0..6 {
+            for x in [0.0, 0.01, 0.1, 0.5] {
+                let (u, v) = (a.a[k].eval(x), b.a[k].eval(x));
+                assert!(
+                    close(u, v) || (u - v).abs() < 1e-12,
+                    "{cfg}: A{} at {x}: {u} vs {v}",
+                    k + 1
+                );
+            }
+        }
+        let _ = std::fs::remove_file(&out);
+        let _ = std::fs::remove_file(out.with_extension("report.json"));
+    }
 }
 
 /// `grainsph fit calibration/glass-200um-mu-i.toml` reproduces the shipped mu(I) law (every

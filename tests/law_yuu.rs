@@ -388,3 +388,98 @@ fn reflection_symmetric_coupling_is_mirror_invariant_and_agrees_on_positive_shea
     let b = l.stress(&e, &d, rho, &mut cc);
     assert!((a - b).norm() <= 1e-12 * a.norm(), "{a} vs {b}");
 }
+
+/// A rotation about a generic axis (Rodrigues), for the objectivity checks.
+fn rotation(axis: [f64; 3], angle: f64) -> Matrix3<f64> {
+    let a = nalgebra::Vector3::from(axis).normalize();
+    nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a), angle).into_inner()
+}
+
+fn isotropic_law() -> YuuUmekage {
+    let mut l = law();
+    l.options.shear_rows = grainsph::law::ShearRows::Isotropic;
+    l.a[0] = Coef::new(
+        Family::PolePolynomial { degree: 1 },
+        &[0.4, 0.002, 0.7, 2.0],
+    );
+    l.a[1] = Coef::new(Family::PolePolynomial { degree: 0 }, &[0.1, 0.002, 0.3]);
+    l.a[2] = Coef::new(Family::Polynomial { degree: 1 }, &[-4.0, 3.0]);
+    l
+}
+
+/// Under `shear_rows = "isotropic"` the static stress is an isotropic tensor function of E:
+/// S(R E R^T) = R S(E) R^T for rotations about generic axes, to round-off (1e-12 of |S|),
+/// and so is the rate stress (B1 on the volumetric, B2 on the deviatoric rate). A simple shear is then exactly as stiff as the pure
+/// shear it is in its principal frame. With the printed rows (`tau`) the same check fails by
+/// tens of per cent, which is what the option removes.
+#[test]
+fn isotropic_shear_rows_commute_with_rotations() {
+    let l = isotropic_law();
+    let mut cc = ClampCounts::default();
+    let rho = 1.05 * l.rho_0();
+    let e = sym([-0.012, 0.004, -0.02, 0.006, -0.003, 0.009]);
+    let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
+    for (axis, angle) in [
+        ([1.0, 2.0, 3.0], 0.7),
+        ([0.0, 1.0, 0.0], 0.25 * std::f64::consts::PI),
+        ([-2.0, 0.5, 1.0], 2.1),
+    ] {
+        let r = rotation(axis, angle);
+        let s = l.stress(&e, &d, rho, &mut cc);
+        let sr = l.stress(
+            &(r * e * r.transpose()),
+            &(r * d * r.transpose()),
+            rho,
+            &mut cc,
+        );
+        let want = r * s * r.transpose();
+        assert!((sr - want).norm() <= 1e-12 * s.norm(), "{sr} vs {want}");
+    }
+    // Simple shear E_xz = g against its principal frame (pure shear +-g along the diagonals).
+    let g = -0.01;
+    let simple = sym([0.0, 0.0, 0.0, 0.0, 0.0, g]);
+    let r = rotation([0.0, 1.0, 0.0], 0.25 * std::f64::consts::PI);
+    let pure = r.transpose() * simple * r;
+    assert!(pure[(0, 2)].abs() < 1e-15 && (pure[(0, 0)] + pure[(2, 2)]).abs() < 1e-15);
+    let z = Matrix3::zeros();
+    let s_simple = l.stress(&simple, &z, rho, &mut cc);
+    let s_pure = r * l.stress(&pure, &z, rho, &mut cc) * r.transpose();
+    assert!((s_simple - s_pure).norm() <= 1e-12 * s_simple.norm());
+    let mut printed = law();
+    printed.options.shear_rows = grainsph::law::ShearRows::Tau;
+    let a = printed.stress(&simple, &z, rho, &mut cc);
+    let b = r * printed.stress(&pure, &z, rho, &mut cc) * r.transpose();
+    assert!((a - b).norm() > 0.1 * a.norm(), "{a} vs {b}");
+}
+
+/// The analytic derivatives of the calibration's Jacobian under the isotropic rows (the
+/// shear rows through A1 - A2, the invariant A3 base) against central differences.
+#[test]
+#[allow(clippy::needless_range_loop)]
+fn isotropic_rows_derivatives_match_finite_differences() {
+    let l = isotropic_law();
+    let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
+    let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
+    let rho = 1.05 * l.rho_0();
+    let (s0, ds, _, _, x) = l.stress_derivatives(&e, &d, rho);
+    let mut c = ClampCounts::default();
+    assert!((s0 - l.stress(&e, &d, rho, &mut c)).abs().max() <= 1e-12 * s0.abs().max());
+    for k in 0..6 {
+        let h = 1e-6 * l.a[k].eval(x).abs().max(1.0);
+        let mut p = l;
+        let mut m = l;
+        p.a[k] = Coef::constant(l.a[k].eval(x) + h);
+        m.a[k] = Coef::constant(l.a[k].eval(x) - h);
+        let fd = (p.stress(&e, &d, rho, &mut c) - m.stress(&e, &d, rho, &mut c)) / (2.0 * h);
+        assert!(
+            (fd - ds[k]).abs().max() <= 1e-6 * ds[k].abs().max().max(1.0),
+            "A{}: {fd} vs {}",
+            k + 1,
+            ds[k]
+        );
+    }
+    // A4..A6 do not enter.
+    for k in 3..6 {
+        assert_eq!(ds[k], Matrix3::zeros());
+    }
+}

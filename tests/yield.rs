@@ -151,11 +151,13 @@ fn friction_angle_readings() {
     }
 }
 
-/// The shipped law through the trait: `stress` is the law as printed (bitwise equal to the
+/// The monotonic-loading law through the trait: `stress` is the law as printed (bitwise equal to the
 /// same law with the cap removed, i.e. an old law file), `admissible` caps and counts; a law
 /// without the cap returns every stress bitwise and counts nothing.
 #[test]
 fn old_law_file_without_the_key_loads_and_gives_bitwise_the_same_stress() {
+    // The monotonic-loading law: a cap without the plasticity block that needs it.
+    let shipped_path = || root().join("calibration/glass-200um-monotonic.json");
     let text = std::fs::read_to_string(shipped_path()).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert!(v.get("yield_cap").is_some(), "the shipped law has a cap");

@@ -224,6 +224,25 @@ pub struct StagesConfig {
     /// Refine all free parameters jointly on all training runs (gamma stays fixed: the gauge).
     #[serde(default = "yes")]
     pub joint: bool,
+    /// Only the steady, quasi-static part of the state stage's runs (absent: every sample):
+    /// the state equation is then the critical-state line, the pressure of material that
+    /// flows and of material that stopped flowing.
+    #[serde(default)]
+    pub state_steady: Option<SteadyFilter>,
+}
+
+/// `stages.state_steady`: the critical-state samples of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SteadyFilter {
+    /// Fraction of each run's samples, the last ones (by step), taken as steady (default 0.4).
+    #[serde(default = "steady")]
+    pub steady_fraction: f64,
+    /// Largest inertial number I = sqrt(2 D':D') d / sqrt(p / rho_s) kept (quasi-static).
+    pub max_inertial_number: f64,
+    /// Samples with a mean stress below this are left out, Pa (default 1).
+    #[serde(default = "one")]
+    pub min_pressure: f64,
 }
 
 impl Default for StagesConfig {
@@ -234,6 +253,7 @@ impl Default for StagesConfig {
             shear: st_shear(),
             rate: st_shear(),
             joint: true,
+            state_steady: None,
         }
     }
 }
@@ -517,6 +537,26 @@ impl Config {
             let (_, specs) = self.coef(k, path)?;
             for s in specs {
                 check_spec(&s).map_err(|m| bad(&format!("coefficients.A{}", k + 1), m))?;
+            }
+        }
+        if let Some(f) = &self.stages.state_steady {
+            if !(f.steady_fraction > 0.0 && f.steady_fraction <= 1.0) {
+                return Err(bad(
+                    "stages.state_steady.steady_fraction",
+                    format!("{} must be in (0, 1]", f.steady_fraction),
+                ));
+            }
+            if !(f.max_inertial_number.is_finite() && f.max_inertial_number > 0.0) {
+                return Err(bad(
+                    "stages.state_steady.max_inertial_number",
+                    format!("{} must be finite and > 0", f.max_inertial_number),
+                ));
+            }
+            if !(f.min_pressure.is_finite() && f.min_pressure >= 0.0) {
+                return Err(bad(
+                    "stages.state_steady.min_pressure",
+                    format!("{} must be finite and >= 0", f.min_pressure),
+                ));
             }
         }
         let st = &self.state;

@@ -526,6 +526,48 @@ pub fn rotated_samples(cfg: &Config, samples: Vec<Sample>) -> Result<Vec<Sample>
     Ok(out)
 }
 
+/// The state stage's samples: the training samples of the runs `sr`, or under
+/// `stages.state_steady` their steady, quasi-static part (the last `steady_fraction` of each
+/// run by file order, I <= `max_inertial_number`, mean stress >= `min_pressure`).
+fn state_samples(
+    cfg: &Config,
+    samples: &[Sample],
+    train_idx: &[usize],
+    sr: &[String],
+) -> Vec<usize> {
+    let in_stage: Vec<usize> = train_idx
+        .iter()
+        .copied()
+        .filter(|&i| sr.contains(&samples[i].run))
+        .collect();
+    let Some(f) = cfg.stages.state_steady else {
+        return in_stage;
+    };
+    let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+    for &i in &in_stage {
+        *count.entry(samples[i].run.as_str()).or_default() += 1;
+    }
+    let mut seen: BTreeMap<&str, usize> = BTreeMap::new();
+    in_stage
+        .into_iter()
+        .filter(|&i| {
+            let s = &samples[i];
+            let k = seen.entry(s.run.as_str()).or_default();
+            let pos = *k;
+            *k += 1;
+            let n = count[s.run.as_str()];
+            let first = ((1.0 - f.steady_fraction) * n as f64).floor() as usize;
+            let p = s.s.trace() / 3.0;
+            if pos < first || p < f.min_pressure || p <= 0.0 {
+                return false;
+            }
+            let i_num = crate::law::mu_i::shear_rate(&s.d) * cfg.data.grain_diameter
+                / (p / cfg.data.particle_density).sqrt();
+            i_num <= f.max_inertial_number
+        })
+        .collect()
+}
+
 /// Fit the law of `cfg` to `samples` (no I/O). `cfg_path` names the config in errors.
 /// `data.stress_level` is applied here (see [`level_samples`]).
 pub fn fit_samples(
@@ -604,9 +646,9 @@ pub fn fit_samples(
     let mut state_stats: Option<(Vec<String>, DMatrix<f64>, f64)> = None;
     {
         let sr = stage_runs(&cfg.stages.state);
-        let fs: Vec<FitSample> = train_idx
+        let keep = state_samples(cfg, samples, &train_idx, &sr);
+        let fs: Vec<FitSample> = keep
             .iter()
-            .filter(|&&i| sr.contains(&samples[i].run))
             .map(|&i| {
                 let s = &samples[i];
                 FitSample {
@@ -626,9 +668,15 @@ pub fn fit_samples(
         {
             // Intervals of the state-equation parameters from their own stage: used when the
             // joint stage leaves them fixed (joint_state = false), so they still get an error.
-            let (cov, _, _) = fit::covariance(&p.jacobian_x(&u), cost);
+            // A parameter pinned at its bound has no interval (the report says AT BOUND):
+            // its column (dx/du ~ 0) is left out, as in the joint stage.
+            let keep: Vec<usize> = (0..u.len())
+                .filter(|&k| !fit::pinned_at_bound(&p.free[k].1, u[k]))
+                .collect();
+            let jk = p.jacobian_x(&u).select_columns(keep.iter());
+            let (cov, _, _) = fit::covariance(&jk, cost);
             state_stats = Some((
-                names,
+                keep.iter().map(|&k| names[k].clone()).collect(),
                 cov,
                 (p.n_residuals() as f64 - u.len() as f64).max(1.0),
             ));

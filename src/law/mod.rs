@@ -27,8 +27,8 @@ pub use rules::{MaterialRules, StrainMemory, Tension};
 pub use state::{StateEquation, StateForm};
 pub use yield_cap::{CapAction, DruckerPrager, YieldCapFit};
 pub use yuu_umekage::{
-    LawOptions, Plasticity, ShearCoupling, ShearRate, StrainNorm, StrainSign, Units, Validity,
-    YuuUmekage,
+    LawOptions, Plasticity, ShearCoupling, ShearRate, ShearRows, StrainNorm, StrainSign, Units,
+    Validity, YuuUmekage,
 };
 
 /// How often an evaluation left the law's validity ranges and was clamped. Counted per

@@ -120,6 +120,16 @@ pub enum ShearRows {
     /// alone, A4..A6 dimensionless in either units option, and the mobilised friction S_xy / tau
     /// a function of the strain only, as in the DEM shear runs (28-30 deg at 9-110 kPa).
     Tau,
+    /// The objective (isotropic) reading: S_ij = f alpha (A1 - A2) E'_ij for i != j, the
+    /// off-diagonal rows of the normal rows' own tensor form f alpha [(A1 - A2) E' + A2 tr(E') I],
+    /// and the A3 base an invariant, -|dev E'| in every normal row (Reynolds dilatancy: shear
+    /// at constant volume builds pressure). A4..A6 do not enter (fix them in a fit). The static
+    /// stress is then an isotropic function of E (it commutes with rotations), so a simple
+    /// shear is as stiff as the pure shear it is in its principal frame: the printed rows give a
+    /// shear mode 10-100x softer than the normal deviator at the same strain (docs/law.md), which
+    /// a heap's slope loads. The rate stress is objective too: -sqrt(D_p/g) tau (B1 tr(d)/3 I
+    /// + B2 dev d), B1 on the volumetric and B2 on the deviatoric rate (`shear_rate` unused).
+    Isotropic,
 }
 
 /// Smoothing strain of the sign in [`ShearCoupling::ReflectionSymmetric`].
@@ -266,6 +276,27 @@ fn normal_brackets(a: &[f64; 6], es: &Matrix3<f64>, c3: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// (tr(d)/3 I, dev d): the volumetric and deviatoric parts of a rate.
+#[inline]
+fn split_rate(d: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let vol = Matrix3::identity() * (d.trace() / 3.0);
+    (vol, d - vol)
+}
+
+/// The cross-coupling bases of the options: [`coupling_bases`], or under
+/// [`ShearRows::Isotropic`] the invariant A3 base -|dev E'| in every normal row and no A5, A6.
+#[inline]
+fn bases(es: &Matrix3<f64>, o: &LawOptions) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    match o.shear_rows {
+        ShearRows::Isotropic => {
+            let dev = es - Matrix3::identity() * (es.trace() / 3.0);
+            let m = -dev.norm();
+            ([m; 3], [0.0; 3], [0.0; 3])
+        }
+        _ => coupling_bases(es, o.shear_coupling),
+    }
+}
+
 impl YuuUmekage {
     /// The factor f(rho) of Eqs. 15-20 in the chosen units convention.
     #[inline]
@@ -320,6 +351,7 @@ impl YuuUmekage {
         match self.options.shear_rows {
             ShearRows::FTau => self.f(rho),
             ShearRows::Tau => 1.0,
+            ShearRows::Isotropic => 0.0,
         }
     }
 
@@ -346,7 +378,7 @@ impl YuuUmekage {
         clamps.evaluations += 1;
         let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
-        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
+        let (c3, c5, c6) = bases(&es, &self.options);
         let n = normal_brackets(&a, &es, &c3);
         self.parts_at(d, rho, &es, &a, &n, &c5, &c6, clamps)
     }
@@ -365,7 +397,7 @@ impl YuuUmekage {
         clamps.evaluations += 1;
         let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
-        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
+        let (c3, c5, c6) = bases(&es, &self.options);
         let n = normal_brackets(&a, &es, &c3);
         let p = self.parts_at(d, rho, &es, &a, &n, &c5, &c6, clamps);
         let c = self.wave_speed_at(rho, x, &a, &n);
@@ -393,10 +425,17 @@ impl YuuUmekage {
         let ee = |i: usize, j: usize| es[(i, j)];
         let [sxx, syy, szz] = n.map(|n| fa * n);
         let tau = (sxx + syy + szz).abs() / 2.0;
-        let ft = self.shear_factor(rho) * tau;
-        let sxy = ft * (a[3] * ee(0, 1) + a[4] * c5[0] + a[5] * c6[0]);
-        let syz = ft * (a[3] * ee(1, 2) + a[4] * c5[1] + a[5] * c6[1]);
-        let szx = ft * (a[3] * ee(2, 0) + a[4] * c5[2] + a[5] * c6[2]);
+        let (sxy, syz, szx) = if let ShearRows::Isotropic = self.options.shear_rows {
+            let g = fa * (a[0] - a[1]);
+            (g * ee(0, 1), g * ee(1, 2), g * ee(2, 0))
+        } else {
+            let ft = self.shear_factor(rho) * tau;
+            (
+                ft * (a[3] * ee(0, 1) + a[4] * c5[0] + a[5] * c6[0]),
+                ft * (a[3] * ee(1, 2) + a[4] * c5[1] + a[5] * c6[1]),
+                ft * (a[3] * ee(2, 0) + a[4] * c5[2] + a[5] * c6[2]),
+            )
+        };
         let static_stress = Matrix3::new(sxx, sxy, szx, sxy, syy, syz, szx, syz, szz);
 
         let mut rate_stress = Matrix3::zeros();
@@ -414,13 +453,19 @@ impl YuuUmekage {
                 ShearRate::RateOfDeformation => 1.0,
                 ShearRate::Engineering => 2.0,
             };
-            for i in 0..3 {
-                for j in 0..3 {
-                    rate_stress[(i, j)] = if i == j {
-                        -self.b1 * c * ds[(i, j)]
-                    } else {
-                        -self.b2 * c * off * ds[(i, j)]
-                    };
+            if let ShearRows::Isotropic = self.options.shear_rows {
+                // Objective split: B1 on the volumetric rate, B2 on the deviatoric rate.
+                let (vol, dev) = split_rate(&ds);
+                rate_stress = -(vol * self.b1 + dev * self.b2) * c;
+            } else {
+                for i in 0..3 {
+                    for j in 0..3 {
+                        rate_stress[(i, j)] = if i == j {
+                            -self.b1 * c * ds[(i, j)]
+                        } else {
+                            -self.b2 * c * off * ds[(i, j)]
+                        };
+                    }
                 }
             }
         }
@@ -453,7 +498,7 @@ impl YuuUmekage {
             StrainSign::TensionPositive => *e,
         };
         let ee = |i: usize, j: usize| es[(i, j)];
-        let (c3, c5, c6) = coupling_bases(&es, self.options.shear_coupling);
+        let (c3, c5, c6) = bases(&es, &self.options);
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
         let f = self.f(rho);
         let fa = f * self.alpha;
@@ -489,24 +534,43 @@ impl YuuUmekage {
         // Rate stress per unit tau (for B1, B2 and for the tau derivative).
         let mut rd1 = Matrix3::zeros();
         let mut rd2 = Matrix3::zeros();
-        for i in 0..3 {
-            for j in 0..3 {
-                if i == j {
-                    rd1[(i, j)] = -c0 * d[(i, j)];
-                } else {
-                    rd2[(i, j)] = -c0 * off * d[(i, j)];
+        if let ShearRows::Isotropic = self.options.shear_rows {
+            let (vol, dev) = split_rate(d);
+            rd1 = -vol * c0;
+            rd2 = -dev * c0;
+        } else {
+            for i in 0..3 {
+                for j in 0..3 {
+                    if i == j {
+                        rd1[(i, j)] = -c0 * d[(i, j)];
+                    } else {
+                        rd2[(i, j)] = -c0 * off * d[(i, j)];
+                    }
                 }
             }
         }
         let rate_per_tau = rd1 * self.b1 + rd2 * self.b2;
         let fs = self.shear_factor(rho);
-        let s_static = sym(n, std::array::from_fn(|i| fs * tau * br[i]));
+        let iso = matches!(self.options.shear_rows, ShearRows::Isotropic);
+        let shear: [f64; 3] = if iso {
+            std::array::from_fn(|i| fa * (a[0] - a[1]) * sb[0][i])
+        } else {
+            std::array::from_fn(|i| fs * tau * br[i])
+        };
+        let s_static = sym(n, shear);
         let stress = s_static + rate_per_tau * tau;
         let mut ds = [Matrix3::zeros(); 6];
         for k in 0..3 {
             let dn: [f64; 3] = std::array::from_fn(|i| fa * nb[k][i]);
             let dtau = sgn * (dn[0] + dn[1] + dn[2]) / 2.0;
-            ds[k] = sym(dn, std::array::from_fn(|i| fs * dtau * br[i])) + rate_per_tau * dtau;
+            // Isotropic rows: d S_ij / d A1 = f alpha E'_ij, d / d A2 = -f alpha E'_ij.
+            let dsh: [f64; 3] = match (iso, k) {
+                (true, 0) => std::array::from_fn(|i| fa * sb[0][i]),
+                (true, 1) => std::array::from_fn(|i| -fa * sb[0][i]),
+                (true, _) => [0.0; 3],
+                (false, _) => std::array::from_fn(|i| fs * dtau * br[i]),
+            };
+            ds[k] = sym(dn, dsh) + rate_per_tau * dtau;
         }
         for k in 3..6 {
             ds[k] = sym([0.0; 3], std::array::from_fn(|i| fs * tau * sb[k - 3][i]));
@@ -528,7 +592,7 @@ impl YuuUmekage {
         // Same clamps as the stress (not counted: this is not a stress evaluation).
         let (rho, x, es) = self.clamped_state(e, rho_b, &mut ClampCounts::default());
         let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
-        let (c3, _, _) = coupling_bases(&es, self.options.shear_coupling);
+        let (c3, _, _) = bases(&es, &self.options);
         let n = normal_brackets(&a, &es, &c3);
         self.wave_speed_at(rho, x, &a, &n)
     }
@@ -544,8 +608,15 @@ impl YuuUmekage {
         let tau = fa * (n[0] + n[1] + n[2]).abs() / 2.0;
         let dn = x * (da[0] + 2.0 * da[1] + 2.0 * da[2]);
         // Row sum of the normal block (Gershgorin): bounds its volumetric mode A1 + 2 A2 too.
+        // The isotropic A3 base -|dev E'| has a gradient of norm 1 in every row: bound it by 3.
+        let w3 = if let ShearRows::Isotropic = self.options.shear_rows {
+            3.0
+        } else {
+            2.0
+        };
+        let dn = if w3 > 2.0 { dn + x * da[2] } else { dn };
         let m_long =
-            fa * (a[0].abs() + 2.0 * a[1].abs() + 2.0 * a[2].abs() + dn) + rho * cs * cs * b;
+            fa * (a[0].abs() + 2.0 * a[1].abs() + w3 * a[2].abs() + dn) + rho * cs * cs * b;
         let g_sum: f64 = (3..6).map(|k| a[k].abs() + x * da[k]).sum();
         let a_sum: f64 = (3..6).map(|k| a[k].abs()).sum();
         let dtau = 1.5 * fa * (2.0 * a[2].abs() + dn);

@@ -234,8 +234,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
                     let l = &layers[k / per_layer];
                     let y = if two_d { 0.0 } else { p[1] };
                     particles.push(Vector3::new(p[0], y, l.z), Vector3::zeros(), l.rho);
-                    *particles.e.last_mut().expect("just pushed") =
-                        Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, l.e_zz));
+                    *particles.e.last_mut().expect("just pushed") = geostatic_strain(&law, l.rho);
                 }
             }
         }
@@ -323,10 +322,20 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     })
 }
 
+/// The stored state of a geostatic layer at density `rho`: the uniaxial Almansi strain from
+/// rho_0, projected by the law as after a step (an elasto-plastic law returns it onto its
+/// yield cap), so the fill starts in the state the solver keeps.
+fn geostatic_strain(law: &AnyLaw, rho: f64) -> Matrix3<f64> {
+    let mut e = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, uniaxial_almansi(rho, law.rho_0())));
+    let rules = Settings::default().material_rules();
+    law.project_state(&mut e, rho, &Matrix3::zeros(), &rules);
+    e
+}
+
 /// The layers of a geostatic fill (`FillState::Geostatic`): the lattice's layers (its z
 /// counts), each of mass m0 per lattice column, at the law's uniaxial state carrying the
 /// weight above. The stress is the solver's: the law at the uniaxial Almansi strain from
-/// rho_0, then its yield cap (a K0 compression of the shipped law lies beyond the cap), with
+/// rho_0 as the law projects it ([`geostatic_strain`]), then its yield cap (a K0 compression of the shipped law lies beyond the cap), with
 /// the density capped as the solver caps it.
 fn geostatic_fill(
     law: &AnyLaw,
@@ -340,7 +349,7 @@ fn geostatic_fill(
     let rho0 = law.rho_0();
     let rho_hi = law.rho_max() * (1.0 - Settings::default().rho_max_margin);
     let sigma = |rho: f64| {
-        let e = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, uniaxial_almansi(rho, rho0)));
+        let e = geostatic_strain(law, rho);
         let mut cc = ClampCounts::default();
         let rules = Settings::default().material_rules();
         law.carried_stress(&e, &Matrix3::zeros(), rho, rho, &rules, &mut cc)
