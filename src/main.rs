@@ -145,11 +145,14 @@ enum Cmd {
         title: String,
     },
     /// Benchmark the SPH core on a 3D granular block (10^4 and 10^5 particles by default).
-    /// Law pass cost per IP of each law side by side (printed, plasticity, mu(I)).
+    /// Law pass cost per IP of each law side by side (shipped and monotonic Yuu & Umekage, mu(I)).
     BenchLaw {
-        /// Yuu & Umekage law file.
+        /// Yuu & Umekage law file (the shipped reading).
         #[arg(long, default_value = "calibration/glass-200um.json")]
         yuu: std::path::PathBuf,
+        /// Yuu & Umekage law file of the monotonic-loading reading.
+        #[arg(long, default_value = "calibration/glass-200um-monotonic.json")]
+        monotonic: std::path::PathBuf,
         /// mu(I) law file.
         #[arg(long, default_value = "calibration/glass-200um-mu-i.json")]
         mu_i: std::path::PathBuf,
@@ -216,15 +219,17 @@ fn main() {
         }
         Cmd::BenchLaw {
             yuu,
+            monotonic,
             mu_i,
             states,
             json,
         } => (|| -> anyhow::Result<()> {
             let y = grainsph::law::LawFile::load_law(&yuu)?;
+            let mono = grainsph::law::LawFile::load_law(&monotonic)?;
             let grainsph::law::AnyLaw::MuI(m) = grainsph::law::AnyLaw::load(&mu_i)? else {
                 anyhow::bail!("{}: not a mu_i law file", mu_i.display());
             };
-            let (costs, txt) = grainsph::sph::bench::run_law_bench(&y, &m, states);
+            let (costs, txt) = grainsph::sph::bench::run_law_bench(&y, &mono, &m, states);
             if json {
                 println!("{}", serde_json::to_string_pretty(&costs)?);
             } else {

@@ -209,6 +209,11 @@ fn tagged_law_files_select_their_law() {
 }
 
 fn heap(law: &Path, tag: &str) -> serde_json::Value {
+    heap_at(law, tag, "4 mm", "3 s")
+}
+
+/// The heap scene with `law` at resolution `h0` and release cap `cap`; its summary.
+fn heap_at(law: &Path, tag: &str, h0: &str, cap: &str) -> serde_json::Value {
     let out = std::env::temp_dir().join(format!("grainsph-heap-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let o = RunOptions {
@@ -216,8 +221,8 @@ fn heap(law: &Path, tag: &str) -> serde_json::Value {
         law: Some(law.to_path_buf()),
         out: out.clone(),
         overrides: vec![
-            "resolution.h0=\"4 mm\"".into(),
-            "stages.release.duration=\"3 s\"".into(),
+            format!("resolution.h0=\"{h0}\""),
+            format!("stages.release.duration=\"{cap}\""),
         ],
         quiet: true,
         no_figures: true,
@@ -260,24 +265,26 @@ fn a_released_block_comes_to_rest_at_the_mu_i_laws_angle() {
     assert!(m["balance_error"].as_f64().unwrap().abs() < 1e-12);
 }
 
-/// A released 2D block (the DEM heap's geometry at h0 = 4 mm) of the shipped law comes to rest
-/// before the 3 s cap as a heap near the law's own angle: within 6 degrees of atan(M / sqrt 3),
-/// the slope at which a flowing layer on the yield cap q = M p arrests in plane strain
-/// (sigma_2 = p). The band is the resolution error measured at 4 mm: 24.7 deg here, 24.8 deg at
-/// 2 mm; the mu(I) law's 4 mm heap is 3.6 deg below its own angle. Both flanks stand above
-/// 18 deg: the monotonic reading (lab-frame shear rows, isotropic-compression state
-/// equation) slumps to 9 deg in the same scene (docs/law.md section 13).
+/// A released 2D block of the shipped law in the DEM heap's geometry at h0 = 3 mm comes to rest
+/// (the DEM's rule) before the 4 s cap as a heap at the DEM's angle: within 4 degrees of the
+/// DEM heap's 26.2 deg (4 seeds, spread +- 0.8). The band is what this resolution allows: the
+/// final heap depends on its last avalanches, so round-off-sized perturbations (the acoustic
+/// Courant number 0.15 -> 0.1499 / 0.1501) give 25.9, 24.5 and 23.7 deg at 3 mm, and 25.1 deg at
+/// 1 mm (24.8 at 2 mm). Both flanks stand above 18 deg: the monotonic reading (lab-frame shear
+/// rows, isotropic-compression state equation) slumps to 9 deg in the same scene.
 #[test]
-fn a_released_block_of_the_shipped_law_comes_to_rest_near_its_own_angle() {
-    let p = root().join("calibration/glass-200um.json");
-    let m = shipped().yield_cap.unwrap().m;
-    let own = (m / 3f64.sqrt()).atan().to_degrees();
-    let s = heap(&p, "yuu");
+fn a_released_block_of_the_shipped_law_comes_to_rest_at_the_dem_heaps_angle() {
+    let s = heap_at(
+        &root().join("calibration/glass-200um.json"),
+        "yuu",
+        "3 mm",
+        "4 s",
+    );
     let h = &s["heaps"]["block"];
     let a = h["angle_deg"].as_f64().unwrap_or(f64::NAN);
     assert!(
-        (a - own).abs() < 6.0,
-        "heap {a} deg vs the law's {own} deg: {h}"
+        (a - 26.2).abs() < 4.0,
+        "heap {a} deg vs the DEM's 26.2 deg: {h}"
     );
     for side in ["left", "right"] {
         let f = h[side]["angle_deg"].as_f64().unwrap_or(f64::NAN);
@@ -285,7 +292,7 @@ fn a_released_block_of_the_shipped_law_comes_to_rest_near_its_own_angle() {
     }
     let release = &s["stages"][1];
     let t_end = release["end_time_s"].as_f64().unwrap();
-    assert!(t_end < 2.9, "the heap did not come to rest: {release}");
+    assert!(t_end < 3.9, "the heap did not come to rest: {release}");
     assert!(s["mass_kg"]["balance_error"].as_f64().unwrap().abs() < 1e-12);
 }
 

@@ -669,10 +669,40 @@ impl YuuUmekage {
         }
         let vol = Matrix3::identity() * (e.trace() / 3.0);
         let dv = *e - vol;
+        if let Some(l) = self.isotropic_return(e, m) {
+            // Verified on the full stress (clamps, cutoff) before it is taken.
+            let el = vol + dv * l;
+            if self.cap_excess(&el, r, m, cutoff).abs() <= 10.0 * RETURN_TOLERANCE {
+                *e = el;
+                return true;
+            }
+        }
+        match self.general_return(e, r, m, cutoff, h1) {
+            Some(l) => {
+                *e = vol + dv * l;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The return's scale factor by regula falsi (Illinois) on the full static stress at
+    /// density `r` (clamps and tension cutoff included); `h1` is the excess at 1. None when the
+    /// volumetric part alone is not inside the cap.
+    fn general_return(
+        &self,
+        e: &Matrix3<f64>,
+        r: f64,
+        m: f64,
+        cutoff: bool,
+        h1: f64,
+    ) -> Option<f64> {
+        let vol = Matrix3::identity() * (e.trace() / 3.0);
+        let dv = *e - vol;
         let h = |l: f64| self.cap_excess(&(vol + dv * l), r, m, cutoff);
         let h0 = h(0.0);
         if h0 >= 0.0 {
-            return false;
+            return None;
         }
         let (mut a, mut fa, mut b, mut fb) = (0.0f64, h0, 1.0f64, h1);
         let mut side = 0i8;
@@ -699,8 +729,76 @@ impl YuuUmekage {
                 side = 1;
             }
         }
-        *e = vol + dv * c;
-        true
+        Some(c)
+    }
+
+    /// The return's scale factor under [`ShearRows::Isotropic`] from the invariants alone: with
+    /// E(l) = vol + l dev, t = tr E', D = |dev E| and x(l) = |E(l)|, the static stress has
+    /// p = f alpha [(A1 + 2 A2) t / 3 - A3 l D] and q = sqrt(3/2) f alpha |A1 - A2| l D, so the
+    /// root of q - M p needs three coefficient values per iterate instead of a stress
+    /// evaluation. None when the shortcut does not apply (other rows, the max-principal norm,
+    /// a strain beyond the fitted range, no sign change on [0, 1]); the caller verifies the
+    /// result on the full stress (tension cutoff and clamps) and falls back otherwise.
+    fn isotropic_return(&self, e: &Matrix3<f64>, m: f64) -> Option<f64> {
+        if !matches!(self.options.shear_rows, ShearRows::Isotropic)
+            || !matches!(self.options.strain_norm, StrainNorm::Frobenius)
+        {
+            return None;
+        }
+        let sign = match self.options.strain_sign {
+            StrainSign::CompressionPositive => -1.0,
+            StrainSign::TensionPositive => 1.0,
+        };
+        let tr = e.trace();
+        let t = sign * tr;
+        let vol2 = tr * tr / 3.0;
+        let dd = (e - Matrix3::identity() * (tr / 3.0)).norm();
+        let xmax = self.validity.strain[1];
+        if e.norm() > xmax {
+            return None;
+        }
+        let k = 1.5f64.sqrt();
+        let h = |l: f64| {
+            let x = (vol2 + l * l * dd * dd).sqrt().max(self.validity.strain[0]);
+            let (a1, a2, a3) = (self.a[0].eval(x), self.a[1].eval(x), self.a[2].eval(x));
+            let p = (a1 + 2.0 * a2) * t / 3.0 - a3 * l * dd;
+            let q = k * (a1 - a2).abs() * l * dd;
+            let sc = q + m * p.abs();
+            if sc > 0.0 {
+                (q - m * p) / sc
+            } else {
+                0.0
+            }
+        };
+        let (mut a, mut fa, mut b, mut fb) = (0.0f64, h(0.0), 1.0f64, h(1.0));
+        if !(fa < 0.0 && fb > 0.0) {
+            return None;
+        }
+        let mut side = 0i8;
+        let mut c = a;
+        for _ in 0..100 {
+            c = (a * fb - b * fa) / (fb - fa);
+            let fc = h(c);
+            if fc.abs() <= RETURN_TOLERANCE || (b - a) <= 1e-15 {
+                break;
+            }
+            if fc > 0.0 {
+                b = c;
+                fb = fc;
+                if side == -1 {
+                    fa *= 0.5;
+                }
+                side = -1;
+            } else {
+                a = c;
+                fa = fc;
+                if side == 1 {
+                    fb *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        Some(c)
     }
 
     /// Copy with the validity ranges removed (for fitting and for reference evaluations).
@@ -903,5 +1001,52 @@ impl ConstitutiveLaw for YuuUmekage {
     }
     fn has_rate_term(&self) -> bool {
         self.b1 != 0.0 || self.b2 != 0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The invariant shortcut of the return finds the root the general return finds, on the
+    /// shipped law and 2x10^4 random compressed, sheared strains: the same scale factor to
+    /// 1e-7 (both stop at |q - M p| <= 1e-10 (q + M p); the factor's error is that over the
+    /// slope of the normalised excess, which is of order one), and it applies to most of them.
+    #[test]
+    fn the_isotropic_shortcut_agrees_with_the_general_return() {
+        let p =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("calibration/glass-200um.json");
+        let law = crate::law::LawFile::load_law(&p).unwrap();
+        let m = law.yield_cap.unwrap().m;
+        let mut g = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = || {
+            g ^= g << 13;
+            g ^= g >> 7;
+            g ^= g << 17;
+            (g >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (mut both, mut n) = (0, 0);
+        for _ in 0..20000 {
+            let mut e = Matrix3::zeros();
+            for i in 0..3 {
+                for j in i..3 {
+                    let v = 0.03 * u() + if i == j { -0.02 } else { 0.0 };
+                    e[(i, j)] = v;
+                    e[(j, i)] = v;
+                }
+            }
+            let rho = 1420.0 + 140.0 * (0.5 + 0.5 * u());
+            let h1 = law.cap_excess(&e, rho, m, true);
+            if h1 <= RETURN_TOLERANCE {
+                continue;
+            }
+            n += 1;
+            let general = law.general_return(&e, rho, m, true, h1);
+            if let (Some(a), Some(b)) = (law.isotropic_return(&e, m), general) {
+                both += 1;
+                assert!((a - b).abs() <= 1e-10, "{a} vs {b} at {e}");
+            }
+        }
+        assert!(n > 5000 && both > n / 2, "{both} of {n}");
     }
 }

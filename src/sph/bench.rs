@@ -319,15 +319,17 @@ pub struct LawCost {
 
 /// `grainsph bench-law`: the law pass's cost per IP for each law side by side in one run, on
 /// the same random states (compressed strains with shear of either sense, densities 1400-1560
-/// kg/m^3, rates up to 20 1/s): the printed Yuu & Umekage law, with its plasticity block
-/// (reset at phi 0.55), and the mu(I) comparator. One thread; the figures are a ratio, not an
+/// kg/m^3, rates up to 20 1/s): the shipped Yuu & Umekage law (isotropic rows, elastic-strain
+/// return), its monotonic-loading reading (lab-frame rows, reset at rho_0; directly and
+/// through `AnyLaw`), and the mu(I) comparator. One thread; the figures are a ratio, not an
 /// absolute speed (machines differ).
 pub fn run_law_bench(
-    yuu: &crate::law::YuuUmekage,
+    shipped: &crate::law::YuuUmekage,
+    monotonic: &crate::law::YuuUmekage,
     mu_i: &crate::law::MuI,
     n: usize,
 ) -> (Vec<LawCost>, String) {
-    use crate::law::{ClampCounts, ConstitutiveLaw, MaterialRules, Plasticity, StateAction};
+    use crate::law::{ClampCounts, ConstitutiveLaw, MaterialRules, StateAction};
     let mut g = 0x2545_f491_4f6c_dd1du64;
     let mut u = || {
         g ^= g << 13;
@@ -354,10 +356,6 @@ pub fn run_law_bench(
             (e, d, r)
         })
         .collect();
-    let mut plastic = *yuu;
-    plastic.plasticity = Some(Plasticity {
-        reset_density: 0.55 * 2500.0,
-    });
     let rules = MaterialRules::default();
     let mut out = Vec::new();
     fn time<L: ConstitutiveLaw>(
@@ -393,15 +391,15 @@ pub fn run_law_bench(
             returned_fraction: ret as f64 / n,
         }
     }
-    let any_yuu = crate::law::AnyLaw::YuuUmekage(*yuu);
-    out.push(time("yuu_umekage (printed)", yuu, &states, &rules));
+    let any_mono = crate::law::AnyLaw::YuuUmekage(*monotonic);
+    out.push(time("yuu_umekage monotonic", monotonic, &states, &rules));
     out.push(time(
-        "yuu_umekage (printed) via AnyLaw",
-        &any_yuu,
+        "yuu_umekage monotonic via AnyLaw",
+        &any_mono,
         &states,
         &rules,
     ));
-    out.push(time("yuu_umekage + plasticity", &plastic, &states, &rules));
+    out.push(time("yuu_umekage shipped", shipped, &states, &rules));
     out.push(time("mu_i", mu_i, &states, &rules));
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
