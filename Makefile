@@ -37,7 +37,7 @@ bench: build
 DEMO := $(OUT)/demo
 LAW := $(DEMO)/glass-200um.json
 MUI := $(DEMO)/glass-200um-mu-i.json
-HEAP_SET := --set 'resolution.h0="4 mm"'
+HEAP_SET := --set 'resolution.h0="3 mm"'
 demo: build
 	@mkdir -p $(DEMO)
 	$(BIN) ingest dem-data/runs/* -o $(DEMO)/samples.csv | head -1
@@ -70,7 +70,7 @@ demo: build
 	  echo "  $$r/summary.json"; ls $(DEMO)/$$r/*.png | sed 's#^#    #'; done
 	@echo "  hopper-air-vs-no-air.png    Fig. 4 style, side by side"
 	@echo "  glass-200um-mu-i.json       the mu(I) comparator fitted from the same samples"
-	@echo "  heap-yuu-umekage/, heap-mu-i/  released block in the DEM heap's geometry (h0 4 mm)"
+	@echo "  heap-yuu-umekage/, heap-mu-i/  released block in the DEM heap's geometry (h0 3 mm)"
 	@echo "  heap-dem-vs-sph.png         heap profiles, DEM (dem-data/heap) against both laws"
 
 # Regenerate the DEM calibration set (LIGGGHTS + LAMMPS, serial, ~25 min CPU); see dem-data/README.md.
