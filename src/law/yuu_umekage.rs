@@ -219,6 +219,17 @@ pub struct Plasticity {
     pub reset_density: f64,
 }
 
+/// What the invariant shortcut of the return found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum IsoReturn {
+    /// The stress is inside the cap: nothing to return.
+    Inside,
+    /// The scale factor of the deviator that puts the stress on the cap.
+    Root(f64),
+    /// The shortcut does not apply; use the general return.
+    NotApplicable,
+}
+
 /// Tolerance of the return: |q - M p| / (q + M |p|) after it.
 pub const RETURN_TOLERANCE: f64 = 1e-10;
 
@@ -298,6 +309,17 @@ fn bases(es: &Matrix3<f64>, o: &LawOptions) -> ([f64; 3], [f64; 3], [f64; 3]) {
 }
 
 impl YuuUmekage {
+    /// A1..A6 at |E| = x; under the isotropic rows A4..A6 do not enter and are not evaluated.
+    #[inline]
+    fn coefficients_at(&self, x: f64) -> [f64; 6] {
+        let n = if let ShearRows::Isotropic = self.options.shear_rows {
+            3
+        } else {
+            6
+        };
+        std::array::from_fn(|k| if k < n { self.a[k].eval(x) } else { 0.0 })
+    }
+
     /// The factor f(rho) of Eqs. 15-20 in the chosen units convention.
     #[inline]
     pub fn f(&self, rho: f64) -> f64 {
@@ -377,7 +399,7 @@ impl YuuUmekage {
     ) -> StressParts {
         clamps.evaluations += 1;
         let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
-        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let a = self.coefficients_at(x);
         let (c3, c5, c6) = bases(&es, &self.options);
         let n = normal_brackets(&a, &es, &c3);
         self.parts_at(d, rho, &es, &a, &n, &c5, &c6, clamps)
@@ -396,7 +418,7 @@ impl YuuUmekage {
     ) -> (Matrix3<f64>, f64) {
         clamps.evaluations += 1;
         let (rho, x, es) = self.clamped_state(e, rho_b, clamps);
-        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let a = self.coefficients_at(x);
         let (c3, c5, c6) = bases(&es, &self.options);
         let n = normal_brackets(&a, &es, &c3);
         let p = self.parts_at(d, rho, &es, &a, &n, &c5, &c6, clamps);
@@ -499,7 +521,7 @@ impl YuuUmekage {
         };
         let ee = |i: usize, j: usize| es[(i, j)];
         let (c3, c5, c6) = bases(&es, &self.options);
-        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let a = self.coefficients_at(x);
         let f = self.f(rho);
         let fa = f * self.alpha;
         // Normal-row bases: row i = sum_k a_k nb[k][i].
@@ -591,7 +613,7 @@ impl YuuUmekage {
     pub fn tangent_wave_speed(&self, e: &Matrix3<f64>, rho_b: f64) -> f64 {
         // Same clamps as the stress (not counted: this is not a stress evaluation).
         let (rho, x, es) = self.clamped_state(e, rho_b, &mut ClampCounts::default());
-        let a: [f64; 6] = std::array::from_fn(|k| self.a[k].eval(x));
+        let a = self.coefficients_at(x);
         let (c3, _, _) = bases(&es, &self.options);
         let n = normal_brackets(&a, &es, &c3);
         self.wave_speed_at(rho, x, &a, &n)
@@ -663,19 +685,25 @@ impl YuuUmekage {
                 .max(self.state.rho_0 * (1.0 + 1e-6))
                 .min(self.state.rho_cap())
         };
+        let vol = Matrix3::identity() * (e.trace() / 3.0);
+        let dv = *e - vol;
+        match self.isotropic_return(e, m) {
+            // Inside the cone with p > 0: compressive (M < 1.5), so the cutoff does nothing
+            // and the full stress says the same.
+            IsoReturn::Inside => return false,
+            IsoReturn::Root(l) => {
+                // Verified on the full stress (clamps, cutoff) before it is taken.
+                let el = vol + dv * l;
+                if self.cap_excess(&el, r, m, cutoff).abs() <= 10.0 * RETURN_TOLERANCE {
+                    *e = el;
+                    return true;
+                }
+            }
+            IsoReturn::NotApplicable => {}
+        }
         let h1 = self.cap_excess(e, r, m, cutoff);
         if h1 <= RETURN_TOLERANCE {
             return false;
-        }
-        let vol = Matrix3::identity() * (e.trace() / 3.0);
-        let dv = *e - vol;
-        if let Some(l) = self.isotropic_return(e, m) {
-            // Verified on the full stress (clamps, cutoff) before it is taken.
-            let el = vol + dv * l;
-            if self.cap_excess(&el, r, m, cutoff).abs() <= 10.0 * RETURN_TOLERANCE {
-                *e = el;
-                return true;
-            }
         }
         match self.general_return(e, r, m, cutoff, h1) {
             Some(l) => {
@@ -736,14 +764,17 @@ impl YuuUmekage {
     /// E(l) = vol + l dev, t = tr E', D = |dev E| and x(l) = |E(l)|, the static stress has
     /// p = f alpha [(A1 + 2 A2) t / 3 - A3 l D] and q = sqrt(3/2) f alpha |A1 - A2| l D, so the
     /// root of q - M p needs three coefficient values per iterate instead of a stress
-    /// evaluation. None when the shortcut does not apply (other rows, the max-principal norm,
-    /// a strain beyond the fitted range, no sign change on [0, 1]); the caller verifies the
-    /// result on the full stress (tension cutoff and clamps) and falls back otherwise.
-    fn isotropic_return(&self, e: &Matrix3<f64>, m: f64) -> Option<f64> {
+    /// evaluation. `Inside` when the strain's stress is inside the cone with p > 0 (then
+    /// compressive, as M < 1.5, so the tension cutoff does not act); `NotApplicable` when the
+    /// shortcut does not apply (other rows, the max-principal norm, M >= 1.5, a strain beyond
+    /// the fitted range, no sign change on [0, 1]); the caller verifies a root on the full
+    /// stress (tension cutoff and clamps) and falls back otherwise.
+    fn isotropic_return(&self, e: &Matrix3<f64>, m: f64) -> IsoReturn {
         if !matches!(self.options.shear_rows, ShearRows::Isotropic)
             || !matches!(self.options.strain_norm, StrainNorm::Frobenius)
+            || m >= 1.5
         {
-            return None;
+            return IsoReturn::NotApplicable;
         }
         let sign = match self.options.strain_sign {
             StrainSign::CompressionPositive => -1.0,
@@ -755,14 +786,18 @@ impl YuuUmekage {
         let dd = (e - Matrix3::identity() * (tr / 3.0)).norm();
         let xmax = self.validity.strain[1];
         if e.norm() > xmax {
-            return None;
+            return IsoReturn::NotApplicable;
         }
         let k = 1.5f64.sqrt();
-        let h = |l: f64| {
+        let pq = |l: f64| {
             let x = (vol2 + l * l * dd * dd).sqrt().max(self.validity.strain[0]);
             let (a1, a2, a3) = (self.a[0].eval(x), self.a[1].eval(x), self.a[2].eval(x));
             let p = (a1 + 2.0 * a2) * t / 3.0 - a3 * l * dd;
             let q = k * (a1 - a2).abs() * l * dd;
+            (p, q)
+        };
+        let h = |l: f64| {
+            let (p, q) = pq(l);
             let sc = q + m * p.abs();
             if sc > 0.0 {
                 (q - m * p) / sc
@@ -770,9 +805,14 @@ impl YuuUmekage {
                 0.0
             }
         };
-        let (mut a, mut fa, mut b, mut fb) = (0.0f64, h(0.0), 1.0f64, h(1.0));
+        let (p1, _) = pq(1.0);
+        let fb = h(1.0);
+        if p1 > 0.0 && fb <= RETURN_TOLERANCE {
+            return IsoReturn::Inside;
+        }
+        let (mut a, mut fa, mut b, mut fb) = (0.0f64, h(0.0), 1.0f64, fb);
         if !(fa < 0.0 && fb > 0.0) {
-            return None;
+            return IsoReturn::NotApplicable;
         }
         let mut side = 0i8;
         let mut c = a;
@@ -798,7 +838,7 @@ impl YuuUmekage {
                 side = 1;
             }
         }
-        Some(c)
+        IsoReturn::Root(c)
     }
 
     /// Copy with the validity ranges removed (for fitting and for reference evaluations).
@@ -1008,10 +1048,11 @@ impl ConstitutiveLaw for YuuUmekage {
 mod tests {
     use super::*;
 
-    /// The invariant shortcut of the return finds the root the general return finds, on the
-    /// shipped law and 2x10^4 random compressed, sheared strains: the same scale factor to
-    /// 1e-7 (both stop at |q - M p| <= 1e-10 (q + M p); the factor's error is that over the
-    /// slope of the normalised excess, which is of order one), and it applies to most of them.
+    /// The invariant shortcut of the return agrees with the general return on the shipped law
+    /// and 2x10^4 random compressed, sheared strains: it never returns a strain the full
+    /// stress puts inside the cap, never calls one beyond it inside, and finds the same scale
+    /// factor to 1e-10 (both stop at |q - M p| <= 1e-10 (q + M p), and the normalised excess
+    /// has a slope of order one), for most of the strains beyond the cap.
     #[test]
     fn the_isotropic_shortcut_agrees_with_the_general_return() {
         let p =
@@ -1025,7 +1066,7 @@ mod tests {
             g ^= g << 17;
             (g >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        let (mut both, mut n) = (0, 0);
+        let (mut both, mut n, mut inside) = (0, 0, 0);
         for _ in 0..20000 {
             let mut e = Matrix3::zeros();
             for i in 0..3 {
@@ -1037,16 +1078,22 @@ mod tests {
             }
             let rho = 1420.0 + 140.0 * (0.5 + 0.5 * u());
             let h1 = law.cap_excess(&e, rho, m, true);
+            let iso = law.isotropic_return(&e, m);
             if h1 <= RETURN_TOLERANCE {
+                // Inside on the full stress: the shortcut never returns it.
+                assert!(!matches!(iso, IsoReturn::Root(_)), "{iso:?} at {e}");
+                inside += usize::from(iso == IsoReturn::Inside);
                 continue;
             }
+            assert!(iso != IsoReturn::Inside, "beyond the cap ({h1}) at {e}");
             n += 1;
             let general = law.general_return(&e, rho, m, true, h1);
-            if let (Some(a), Some(b)) = (law.isotropic_return(&e, m), general) {
+            if let (IsoReturn::Root(a), Some(b)) = (iso, general) {
                 both += 1;
                 assert!((a - b).abs() <= 1e-10, "{a} vs {b} at {e}");
             }
         }
         assert!(n > 5000 && both > n / 2, "{both} of {n}");
+        assert!(inside > 1000, "{inside} inside");
     }
 }

@@ -1833,16 +1833,40 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     let f = out.join("plate-stress.png");
                     let pts: Vec<(f64, f64)> =
                         pr.bins.iter().map(|b| (b.r_over_r, b.sigma_norm)).collect();
+                    // The references of Fig. 6: a cone of the same H and R carrying its
+                    // weight by vertical columns, 1 - r/R, whose area mean is 1/3 (any cone's,
+                    // whatever its stress distribution: the mass balance).
+                    let column = [(0.0, 1.0), (1.0, 0.0)];
+                    let third = [(0.0, 1.0 / 3.0), (1.0, 1.0 / 3.0)];
+                    let mean = [(0.0, pr.mean_stress_norm), (1.0, pr.mean_stress_norm)];
+                    let mean_label = format!("SPH area mean {:.2}", pr.mean_stress_norm);
                     plot::line_plot(
                         &f,
                         "normal stress on the plate",
                         "r / R",
                         "sigma / (rho_ba g H)",
-                        &[Series {
-                            label: "SPH",
-                            points: &pts,
-                            markers: true,
-                        }],
+                        &[
+                            Series {
+                                label: "SPH",
+                                points: &pts,
+                                markers: true,
+                            },
+                            Series {
+                                label: &mean_label,
+                                points: &mean,
+                                markers: false,
+                            },
+                            Series {
+                                label: "cone, vertical columns: 1 - r/R",
+                                points: &column,
+                                markers: false,
+                            },
+                            Series {
+                                label: "cone area mean rho_ba g H / 3",
+                                points: &third,
+                                markers: false,
+                            },
+                        ],
                     )?;
                     figures.push(f.display().to_string());
                 }
