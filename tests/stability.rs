@@ -109,14 +109,33 @@ fn cell(row: &'static str, change: Change) -> CellSpec {
     }
 }
 
-/// A fixed dt 20 times the stability limit with `dt_policy = unchecked` blows up; the
-/// diagnosis names the fixed dt as the cause and the checkpoint is a finite state.
+/// A fixed dt 20 times the stability limit with `dt_policy = unchecked` blows up with the
+/// monotonic-loading law within 0.02 s; the diagnosis names the fixed dt as the cause and the
+/// checkpoint is a finite state. With the shipped law (its stress returned onto the cap every
+/// step) the same cell gains energy without tripping the watchdog: it is flagged
+/// `unbounded`, never `ok`.
 #[test]
 fn a_fixed_dt_beyond_the_limit_is_diagnosed_with_a_checkpoint() {
-    let dir = tmp("dt");
+    let shipped_dir = tmp("dt-shipped");
     let r = run_cell(
         &block(),
         None,
+        &cell("fixed dt", Change::DtFactor(20.0)),
+        0.02,
+        &shipped_dir,
+    )
+    .unwrap();
+    assert!(
+        r.outcome == "unbounded" || r.outcome == "unstable",
+        "{}",
+        r.outcome
+    );
+    let _ = std::fs::remove_dir_all(&shipped_dir);
+    let dir = tmp("dt");
+    let monotonic = root().join("calibration/glass-200um-monotonic.json");
+    let r = run_cell(
+        &block(),
+        Some(&monotonic),
         &cell("fixed dt", Change::DtFactor(20.0)),
         0.02,
         &dir,
