@@ -204,10 +204,72 @@ fn resumed_run_equals_uninterrupted() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A checkpoint whose fields cannot belong to the scene's run is refused on `--resume` with
+/// an error naming the checkpoint file and the field, before any work: a stage past the last
+/// one, per-particle arrays of the wrong length, a wall list of another length, a negative
+/// time, a snapshot list of another length, a duplicated particle id.
+#[test]
+fn a_corrupt_checkpoint_is_refused_naming_its_field() {
+    let dir = tmp("badck");
+    let sc = scene_file(&dir, SLIT);
+    let b = dir.join("b");
+    let mut o = opts(&sc, &b, &["stages.discharge.duration=\"4 ms\""]);
+    o.stop_at = Some(0.002);
+    run(&o).unwrap();
+    let good: Value =
+        serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
+    type Edit = fn(&mut Value);
+    let cases: [(&str, Edit); 6] = [
+        ("stage = 7", |v| v["stage"] = 7.into()),
+        ("d_prev has", |v| {
+            v["solver"]["d_prev"].as_array_mut().unwrap().pop();
+        }),
+        ("walls_enabled has", |v| {
+            v["solver"]["walls_enabled"]
+                .as_array_mut()
+                .unwrap()
+                .push(true.into());
+        }),
+        ("time = -1", |v| v["solver"]["time"] = (-1.0).into()),
+        ("snapshots_done has", |v| {
+            v["snapshots_done"]
+                .as_array_mut()
+                .unwrap()
+                .push(false.into());
+        }),
+        ("appears twice", |v| {
+            let id0 = v["solver"]["state"]["id"][0].clone();
+            v["solver"]["state"]["id"][1] = id0;
+        }),
+    ];
+    for (want, edit) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        std::fs::write(
+            b.join("checkpoint.json"),
+            serde_json::to_string(&v).unwrap(),
+        )
+        .unwrap();
+        let r = run(&RunOptions {
+            out: b.clone(),
+            resume: true,
+            quiet: true,
+            no_figures: true,
+            ..Default::default()
+        });
+        let e = r.expect_err(want).to_string();
+        assert!(
+            e.contains(want) && e.contains("checkpoint.json"),
+            "{want}: {e}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A small 2D bed on a floor settles: the stage ends because every IP stays slower than
 /// 100 um/s for 5 ms (not at its cap), and the settled packing is the initial 0.60 within
 /// 0.5 %. Why the initial one: the law carries no stress at E = 0, so the lattice is an
-/// equilibrium whatever its density (above rho_0 = 0.589 rho_p of the shipped law); gravity adds the
+/// equilibrium whatever its density (above rho_0 = 0.559 rho_p of the shipped law); gravity adds the
 /// strain that carries the overburden, rho g H ~ 150 Pa against a small-strain modulus of the
 /// order of MPa (P(0.6) a / e0), a density change of order 1e-4.
 #[test]

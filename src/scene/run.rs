@@ -668,6 +668,81 @@ struct RunState {
     air: Option<Value>,
 }
 
+impl RunState {
+    /// `Err(field and why)` if the run state cannot belong to `scene` (with `n_pours` pours):
+    /// a stage index past the last stage, per-snapshot or per-pour lists of another length,
+    /// non-finite or negative times and masses.
+    fn check(&self, scene: &Scene, n_pours: usize) -> Result<(), String> {
+        let n_st = scene.stages.len();
+        if self.stage > n_st {
+            return Err(format!(
+                "stage = {}: the scene has {n_st} stages",
+                self.stage
+            ));
+        }
+        if self.stage_ends.len() > n_st {
+            return Err(format!(
+                "stage_ends has {} entries for {n_st} stages",
+                self.stage_ends.len()
+            ));
+        }
+        let n_snap = scene.output.snapshots.len();
+        if self.snapshots_done.len() != n_snap {
+            return Err(format!(
+                "snapshots_done has {} entries; the scene has {n_snap} snapshots",
+                self.snapshots_done.len()
+            ));
+        }
+        if self.pours.len() != n_pours {
+            return Err(format!(
+                "pours has {} entries; the scene has {n_pours} pours",
+                self.pours.len()
+            ));
+        }
+        let times = [
+            ("stage_t0", self.stage_t0),
+            ("next_sample", self.next_sample),
+            ("next_output", self.next_output),
+            ("next_checkpoint", self.next_checkpoint),
+            ("wall_time_before", self.wall_time_before),
+            ("particle_steps", self.particle_steps),
+        ];
+        for (k, v) in times {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{k} = {v} must be finite and >= 0"));
+            }
+        }
+        if !(self.mass_initial.is_finite() && self.mass_initial > 0.0) {
+            return Err(format!(
+                "mass_initial = {} must be finite and > 0",
+                self.mass_initial
+            ));
+        }
+        if let Some(t) = self.t_open {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(format!("t_open = {t} must be finite and >= 0"));
+            }
+        }
+        if let Some((k, _)) = self
+            .discharge
+            .iter()
+            .enumerate()
+            .find(|(_, (t, m))| !(t.is_finite() && m.is_finite()))
+        {
+            return Err(format!("discharge[{k}] is not finite"));
+        }
+        if let Some(c) = self.calm_since {
+            if !c.is_finite() {
+                return Err(format!("calm_since = {c} is not finite"));
+            }
+        }
+        if !(self.plate_impulse.0.is_finite() && self.plate_impulse.1.is_finite()) {
+            return Err("plate_impulse is not finite".into());
+        }
+        Ok(())
+    }
+}
+
 fn frame_fields<L: ConstitutiveLaw>(
     s: &Solver<L>,
     fields: &[String],
@@ -968,6 +1043,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let h0 = st.h0;
     let wall_start = std::time::Instant::now();
 
+    if let Some(r) = &resumed {
+        r.check(&scene, st.pours.len())
+            .and_then(|_| r.solver.check(st.boundaries.walls.len()))
+            .map_err(|msg| RunError::Checkpoint {
+                path: ck_path.clone(),
+                msg: format!("{msg}: not a checkpoint of this scene's run"),
+            })?;
+    }
     let (mut solver, mut rs) = match resumed {
         Some(r) => {
             let s = Solver::from_checkpoint(

@@ -300,6 +300,112 @@ pub struct Checkpoint {
     pub diagnostics: Diagnostics,
 }
 
+impl Checkpoint {
+    /// `Err(field and why)` if the checkpoint cannot be this solver's state with `n_walls`
+    /// walls: a non-finite or negative time, skin or density floor, per-particle arrays
+    /// (rates, last build; the lagged rate of deformation may also be empty) whose length is
+    /// not the particle count, non-finite entries, duplicated ids, or a wall list of another
+    /// length. The smoothing lengths of the last evaluation may have any length (a pour adds
+    /// IPs after it; [`Solver::from_checkpoint`] then evaluates them again). The particle
+    /// state itself is checked by [`Solver::new`].
+    pub fn check(&self, n_walls: usize) -> Result<(), String> {
+        let n = self.state.len();
+        let fin = |v: f64| v.is_finite();
+        let m_fin = |m: &Matrix3<f64>| m.iter().all(|c| c.is_finite());
+        if !(fin(self.time) && self.time >= 0.0) {
+            return Err(format!("time = {} must be finite and >= 0", self.time));
+        }
+        if !(fin(self.skin) && self.skin >= 0.0) {
+            return Err(format!("skin = {} must be finite and >= 0", self.skin));
+        }
+        if !(fin(self.rho_h_floor) && self.rho_h_floor >= 0.0) {
+            return Err(format!(
+                "rho_h_floor = {} must be finite and >= 0",
+                self.rho_h_floor
+            ));
+        }
+        let p = &self.state;
+        for (name, len) in [
+            ("v", p.v.len()),
+            ("rho", p.rho.len()),
+            ("e", p.e.len()),
+            ("id", p.id.len()),
+        ] {
+            if len != n {
+                return Err(format!("state.{name} has {len} entries for {n} particles"));
+            }
+        }
+        if let Some(i) = (0..n).find(|&i| !m_fin(&p.e[i])) {
+            return Err(format!("state.e[{i}] is not finite"));
+        }
+        let mut ids = p.id.clone();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!("state.id {} appears twice", w[0]));
+        }
+        if let Some(&top) = ids.last() {
+            if p.next_id <= top {
+                return Err(format!(
+                    "state.next_id = {} is not above the largest id {top}",
+                    p.next_id
+                ));
+            }
+        }
+        if let Some(r) = &self.rates {
+            let lens = [r.x.len(), r.v.len(), r.rho.len(), r.e.len()];
+            if lens.iter().any(|&l| l != n) {
+                return Err(format!("rates have {lens:?} entries for {n} particles"));
+            }
+            let ok = (0..n).all(|i| {
+                r.x[i].iter().chain(r.v[i].iter()).all(|c| c.is_finite())
+                    && r.rho[i].is_finite()
+                    && m_fin(&r.e[i])
+            });
+            if !ok {
+                return Err("rates hold a non-finite entry".into());
+            }
+        }
+        if !(self.d_prev.is_empty() || self.d_prev.len() == n) {
+            return Err(format!(
+                "d_prev has {} entries for {n} particles",
+                self.d_prev.len()
+            ));
+        }
+        if let Some(i) = self.d_prev.iter().position(|d| !m_fin(d)) {
+            return Err(format!("d_prev[{i}] is not finite"));
+        }
+        if let Some((xb, hb)) = &self.build {
+            if xb.len() != n || hb.len() != n {
+                return Err(format!(
+                    "build has {} positions and {} smoothing lengths for {n} particles",
+                    xb.len(),
+                    hb.len()
+                ));
+            }
+            if !(xb.iter().all(|x| x.iter().all(|c| c.is_finite()))
+                && hb.iter().all(|&h| fin(h) && h > 0.0))
+            {
+                return Err(
+                    "build holds a non-finite position or a non-positive smoothing length".into(),
+                );
+            }
+        }
+        if let Some(i) = self.h_eval.iter().position(|&h| !(fin(h) && h > 0.0)) {
+            return Err(format!(
+                "h_eval[{i}] = {} must be finite and > 0",
+                self.h_eval[i]
+            ));
+        }
+        if self.walls_enabled.len() != n_walls {
+            return Err(format!(
+                "walls_enabled has {} entries; the scene has {n_walls} walls",
+                self.walls_enabled.len()
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The SPH solver for a law `L` (monomorphised: no dynamic dispatch in the inner loop).
 pub struct Solver<L: ConstitutiveLaw> {
     sph: Sph<L>,
