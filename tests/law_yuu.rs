@@ -183,29 +183,14 @@ fn out_of_range_evaluations_are_clamped_and_counted() {
 }
 
 #[test]
-#[allow(clippy::needless_range_loop)]
 fn analytic_derivatives_match_finite_differences() {
     let mut l = law();
     l.a[0] = Coef::new(Family::Power, &[1.0, 0.01, -0.8]);
     let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
     let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
-    let (s0, ds, db1, db2, x) = l.stress_derivatives(&e, &d, 1500.0);
+    let (s0, _, db1, db2, _) = l.stress_derivatives(&e, &d, 1500.0);
     let mut c = ClampCounts::default();
-    assert!((s0 - l.stress(&e, &d, 1500.0, &mut c)).abs().max() <= 1e-12 * s0.abs().max());
-    // d S / d A_k: perturb the value of A_k at x by adding a constant to a polynomial copy.
-    for k in 0..6 {
-        let h = 1e-6 * l.a[k].eval(x).abs().max(1.0);
-        let mut p = l;
-        let mut m = l;
-        p.a[k] = Coef::constant(l.a[k].eval(x) + h);
-        m.a[k] = Coef::constant(l.a[k].eval(x) - h);
-        let fd = (p.stress(&e, &d, 1500.0, &mut c) - m.stress(&e, &d, 1500.0, &mut c)) / (2.0 * h);
-        assert!(
-            (fd - ds[k]).abs().max() <= 1e-6 * ds[k].abs().max().max(1.0),
-            "A{}",
-            k + 1
-        );
-    }
+    check_coefficient_derivatives(&l, &e, &d, 1500.0);
     let h = 1e-6;
     let mut p = l;
     p.b1 += h;
@@ -455,31 +440,40 @@ fn isotropic_shear_rows_commute_with_rotations() {
 /// The analytic derivatives of the calibration's Jacobian under the isotropic rows (the
 /// shear rows through A1 - A2, the invariant A3 base) against central differences.
 #[test]
-#[allow(clippy::needless_range_loop)]
 fn isotropic_rows_derivatives_match_finite_differences() {
     let l = isotropic_law();
     let e = sym([-0.02, -0.01, -0.015, 0.004, -0.003, 0.002]);
     let d = sym([-1.0, 0.5, 0.3, 2.0, -0.4, 0.6]);
-    let rho = 1.05 * l.rho_0();
-    let (s0, ds, _, _, x) = l.stress_derivatives(&e, &d, rho);
+    let ds = check_coefficient_derivatives(&l, &e, &d, 1.05 * l.rho_0());
+    // A4..A6 do not enter.
+    for k in ds.iter().skip(3) {
+        assert_eq!(*k, Matrix3::zeros());
+    }
+}
+
+/// The stress of `stress_derivatives` equals `stress` (1e-12), and each d S / d A_k equals a
+/// central difference in the value of A_k at |E| (a constant added to a polynomial copy; step
+/// 1e-6 of the value, error O(step^2)): to 1e-6 of the derivative's size. Returns them.
+fn check_coefficient_derivatives(
+    l: &YuuUmekage,
+    e: &Matrix3<f64>,
+    d: &Matrix3<f64>,
+    rho: f64,
+) -> [Matrix3<f64>; 6] {
+    let (s0, ds, _, _, x) = l.stress_derivatives(e, d, rho);
     let mut c = ClampCounts::default();
-    assert!((s0 - l.stress(&e, &d, rho, &mut c)).abs().max() <= 1e-12 * s0.abs().max());
-    for k in 0..6 {
+    assert!((s0 - l.stress(e, d, rho, &mut c)).abs().max() <= 1e-12 * s0.abs().max());
+    for (k, dk) in ds.iter().enumerate() {
         let h = 1e-6 * l.a[k].eval(x).abs().max(1.0);
-        let mut p = l;
-        let mut m = l;
+        let (mut p, mut m) = (*l, *l);
         p.a[k] = Coef::constant(l.a[k].eval(x) + h);
         m.a[k] = Coef::constant(l.a[k].eval(x) - h);
-        let fd = (p.stress(&e, &d, rho, &mut c) - m.stress(&e, &d, rho, &mut c)) / (2.0 * h);
+        let fd = (p.stress(e, d, rho, &mut c) - m.stress(e, d, rho, &mut c)) / (2.0 * h);
         assert!(
-            (fd - ds[k]).abs().max() <= 1e-6 * ds[k].abs().max().max(1.0),
-            "A{}: {fd} vs {}",
-            k + 1,
-            ds[k]
+            (fd - dk).abs().max() <= 1e-6 * dk.abs().max().max(1.0),
+            "A{}: {fd} vs {dk}",
+            k + 1
         );
     }
-    // A4..A6 do not enter.
-    for k in 3..6 {
-        assert_eq!(ds[k], Matrix3::zeros());
-    }
+    ds
 }

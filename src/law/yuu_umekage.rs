@@ -219,6 +219,38 @@ pub struct Plasticity {
     pub reset_density: f64,
 }
 
+/// The root of `h` on [0, 1] by regula falsi with the Illinois modification, given h(0) =
+/// `f0` < 0 < `f1` = h(1): stops at |h| <= [`RETURN_TOLERANCE`], a bracket of 1e-15 or
+/// `iters` iterations.
+fn illinois(h: impl Fn(f64) -> f64, f0: f64, f1: f64, iters: usize) -> f64 {
+    let (mut a, mut fa, mut b, mut fb) = (0.0f64, f0, 1.0f64, f1);
+    let mut side = 0i8;
+    let mut c = a;
+    for _ in 0..iters {
+        c = (a * fb - b * fa) / (fb - fa);
+        let fc = h(c);
+        if fc.abs() <= RETURN_TOLERANCE || (b - a) <= 1e-15 {
+            break;
+        }
+        if fc > 0.0 {
+            b = c;
+            fb = fc;
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        } else {
+            a = c;
+            fa = fc;
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    c
+}
+
 /// What the invariant shortcut of the return found.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum IsoReturn {
@@ -732,32 +764,7 @@ impl YuuUmekage {
         if h0 >= 0.0 {
             return None;
         }
-        let (mut a, mut fa, mut b, mut fb) = (0.0f64, h0, 1.0f64, h1);
-        let mut side = 0i8;
-        let mut c = a;
-        for _ in 0..60 {
-            c = (a * fb - b * fa) / (fb - fa);
-            let fc = h(c);
-            if fc.abs() <= RETURN_TOLERANCE || (b - a) <= 1e-15 {
-                break;
-            }
-            if fc > 0.0 {
-                b = c;
-                fb = fc;
-                if side == -1 {
-                    fa *= 0.5;
-                }
-                side = -1;
-            } else {
-                a = c;
-                fa = fc;
-                if side == 1 {
-                    fb *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        Some(c)
+        Some(illinois(h, h0, h1, 60))
     }
 
     /// The return's scale factor under [`ShearRows::Isotropic`] from the invariants alone: with
@@ -810,35 +817,11 @@ impl YuuUmekage {
         if p1 > 0.0 && fb <= RETURN_TOLERANCE {
             return IsoReturn::Inside;
         }
-        let (mut a, mut fa, mut b, mut fb) = (0.0f64, h(0.0), 1.0f64, fb);
+        let fa = h(0.0);
         if !(fa < 0.0 && fb > 0.0) {
             return IsoReturn::NotApplicable;
         }
-        let mut side = 0i8;
-        let mut c = a;
-        for _ in 0..100 {
-            c = (a * fb - b * fa) / (fb - fa);
-            let fc = h(c);
-            if fc.abs() <= RETURN_TOLERANCE || (b - a) <= 1e-15 {
-                break;
-            }
-            if fc > 0.0 {
-                b = c;
-                fb = fc;
-                if side == -1 {
-                    fa *= 0.5;
-                }
-                side = -1;
-            } else {
-                a = c;
-                fa = fc;
-                if side == 1 {
-                    fb *= 0.5;
-                }
-                side = 1;
-            }
-        }
-        IsoReturn::Root(c)
+        IsoReturn::Root(illinois(h, fa, fb, 100))
     }
 
     /// Copy with the validity ranges removed (for fitting and for reference evaluations).
