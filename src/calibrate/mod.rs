@@ -561,8 +561,12 @@ fn state_samples(
             if pos < first || p < f.min_pressure || p <= 0.0 {
                 return false;
             }
-            let i_num = crate::law::mu_i::shear_rate(&s.d) * cfg.data.grain_diameter
-                / (p / cfg.data.particle_density).sqrt();
+            let i_num = crate::law::mu_i::inertial_number(
+                crate::law::mu_i::shear_rate(&s.d),
+                p,
+                cfg.data.grain_diameter,
+                cfg.data.particle_density,
+            );
             i_num <= f.max_inertial_number
         })
         .collect()

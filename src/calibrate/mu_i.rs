@@ -173,7 +173,12 @@ fn steady_samples<'a>(
                 continue;
             }
             let gd = shear_rate(&s.d);
-            let i = gd * cfg.data.grain_diameter / (p / cfg.data.particle_density).sqrt();
+            let i = crate::law::mu_i::inertial_number(
+                gd,
+                p,
+                cfg.data.grain_diameter,
+                cfg.data.particle_density,
+            );
             out.push(Steady {
                 run,
                 i,

@@ -77,14 +77,26 @@ pub struct MuI {
 /// sqrt(2 D':D'), the shear rate of the mu(I) rheology (equals gamma_dot in simple shear).
 #[inline]
 pub fn shear_rate(d: &Matrix3<f64>) -> f64 {
-    let dv = d - Matrix3::identity() * (d.trace() / 3.0);
-    (2.0 * dv.norm_squared()).sqrt()
+    (2.0 * dev(d).norm_squared()).sqrt()
+}
+
+/// Inertial number I = gd d / sqrt(p / rho_s) of shear rate `gd`, pressure `p`, grain
+/// diameter `d` and grain density `rho_s` (0 without shear, infinite at p <= 0 with shear).
+#[inline]
+pub fn inertial_number(gd: f64, p: f64, d: f64, rho_s: f64) -> f64 {
+    if gd <= 0.0 {
+        return 0.0;
+    }
+    if p <= 0.0 {
+        return f64::INFINITY;
+    }
+    gd * d / (p / rho_s).sqrt()
 }
 
 /// The deviator of a 3x3 tensor.
 #[inline]
 fn dev(e: &Matrix3<f64>) -> Matrix3<f64> {
-    e - Matrix3::identity() * (e.trace() / 3.0)
+    super::yield_cap::mean_and_deviator(e).1
 }
 
 impl MuI {
@@ -116,13 +128,7 @@ impl MuI {
     /// Inertial number at pressure `p` and shear rate `gd` (infinite at p = 0 with gd > 0).
     #[inline]
     pub fn inertial_number(&self, p: f64, gd: f64) -> f64 {
-        if gd <= 0.0 {
-            return 0.0;
-        }
-        if p <= 0.0 {
-            return f64::INFINITY;
-        }
-        gd * self.grain_diameter / (p / self.grain_density).sqrt()
+        inertial_number(gd, p, self.grain_diameter, self.grain_density)
     }
 
     /// The stress ratio q/p of a stored strain (independent of the density).

@@ -49,9 +49,9 @@ pub fn invariants(s: &Matrix3<f64>) -> (f64, f64) {
     (p, (1.5 * dev.norm_squared()).sqrt())
 }
 
-/// p = tr(s)/3 and the deviator s - p I.
+/// p = tr(s)/3 and the deviator s - p I (of any 3x3 tensor: stress, strain, rate).
 #[inline]
-fn mean_and_deviator(s: &Matrix3<f64>) -> (f64, Matrix3<f64>) {
+pub fn mean_and_deviator(s: &Matrix3<f64>) -> (f64, Matrix3<f64>) {
     let p = s.trace() / 3.0;
     (p, s - Matrix3::identity() * p)
 }

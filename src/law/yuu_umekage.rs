@@ -319,11 +319,11 @@ fn normal_brackets(a: &[f64; 6], es: &Matrix3<f64>, c3: &[f64; 3]) -> [f64; 3] {
     ]
 }
 
-/// (tr(d)/3 I, dev d): the volumetric and deviatoric parts of a rate.
+/// (tr(t)/3 I, dev t): the volumetric and deviatoric parts of a strain or a rate.
 #[inline]
-fn split_rate(d: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
-    let vol = Matrix3::identity() * (d.trace() / 3.0);
-    (vol, d - vol)
+fn split(t: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let (m, dev) = super::yield_cap::mean_and_deviator(t);
+    (Matrix3::identity() * m, dev)
 }
 
 /// The cross-coupling bases of the options: [`coupling_bases`], or under
@@ -332,8 +332,7 @@ fn split_rate(d: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
 fn bases(es: &Matrix3<f64>, o: &LawOptions) -> ([f64; 3], [f64; 3], [f64; 3]) {
     match o.shear_rows {
         ShearRows::Isotropic => {
-            let dev = es - Matrix3::identity() * (es.trace() / 3.0);
-            let m = -dev.norm();
+            let m = -split(es).1.norm();
             ([m; 3], [0.0; 3], [0.0; 3])
         }
         _ => coupling_bases(es, o.shear_coupling),
@@ -509,7 +508,7 @@ impl YuuUmekage {
             };
             if let ShearRows::Isotropic = self.options.shear_rows {
                 // Objective split: B1 on the volumetric rate, B2 on the deviatoric rate.
-                let (vol, dev) = split_rate(&ds);
+                let (vol, dev) = split(&ds);
                 rate_stress = -(vol * self.b1 + dev * self.b2) * c;
             } else {
                 for i in 0..3 {
@@ -589,7 +588,7 @@ impl YuuUmekage {
         let mut rd1 = Matrix3::zeros();
         let mut rd2 = Matrix3::zeros();
         if let ShearRows::Isotropic = self.options.shear_rows {
-            let (vol, dev) = split_rate(d);
+            let (vol, dev) = split(d);
             rd1 = -vol * c0;
             rd2 = -dev * c0;
         } else {
@@ -663,12 +662,11 @@ impl YuuUmekage {
         let dn = x * (da[0] + 2.0 * da[1] + 2.0 * da[2]);
         // Row sum of the normal block (Gershgorin): bounds its volumetric mode A1 + 2 A2 too.
         // The isotropic A3 base -|dev E'| has a gradient of norm 1 in every row: bound it by 3.
-        let w3 = if let ShearRows::Isotropic = self.options.shear_rows {
-            3.0
+        let (w3, dn) = if let ShearRows::Isotropic = self.options.shear_rows {
+            (3.0, dn + x * da[2])
         } else {
-            2.0
+            (2.0, dn)
         };
-        let dn = if w3 > 2.0 { dn + x * da[2] } else { dn };
         let m_long =
             fa * (a[0].abs() + 2.0 * a[1].abs() + w3 * a[2].abs() + dn) + rho * cs * cs * b;
         let g_sum: f64 = (3..6).map(|k| a[k].abs() + x * da[k]).sum();
@@ -717,8 +715,7 @@ impl YuuUmekage {
                 .max(self.state.rho_0 * (1.0 + 1e-6))
                 .min(self.state.rho_cap())
         };
-        let vol = Matrix3::identity() * (e.trace() / 3.0);
-        let dv = *e - vol;
+        let (vol, dv) = split(e);
         match self.isotropic_return(e, m) {
             // Inside the cone with p > 0: compressive (M < 1.5), so the cutoff does nothing
             // and the full stress says the same.
@@ -737,7 +734,7 @@ impl YuuUmekage {
         if h1 <= RETURN_TOLERANCE {
             return false;
         }
-        match self.general_return(e, r, m, cutoff, h1) {
+        match self.general_return(&vol, &dv, r, m, cutoff, h1) {
             Some(l) => {
                 *e = vol + dv * l;
                 true
@@ -746,19 +743,18 @@ impl YuuUmekage {
         }
     }
 
-    /// The return's scale factor by regula falsi (Illinois) on the full static stress at
-    /// density `r` (clamps and tension cutoff included); `h1` is the excess at 1. None when the
-    /// volumetric part alone is not inside the cap.
+    /// The return's scale factor for the strain `vol + dv` by regula falsi (Illinois) on the
+    /// full static stress at density `r` (clamps and tension cutoff included); `h1` is the
+    /// excess at 1. None when the volumetric part alone is not inside the cap.
     fn general_return(
         &self,
-        e: &Matrix3<f64>,
+        vol: &Matrix3<f64>,
+        dv: &Matrix3<f64>,
         r: f64,
         m: f64,
         cutoff: bool,
         h1: f64,
     ) -> Option<f64> {
-        let vol = Matrix3::identity() * (e.trace() / 3.0);
-        let dv = *e - vol;
         let h = |l: f64| self.cap_excess(&(vol + dv * l), r, m, cutoff);
         let h0 = h(0.0);
         if h0 >= 0.0 {
@@ -790,7 +786,7 @@ impl YuuUmekage {
         let tr = e.trace();
         let t = sign * tr;
         let vol2 = tr * tr / 3.0;
-        let dd = (e - Matrix3::identity() * (tr / 3.0)).norm();
+        let dd = split(e).1.norm();
         let xmax = self.validity.strain[1];
         if e.norm() > xmax {
             return IsoReturn::NotApplicable;
@@ -1070,7 +1066,8 @@ mod tests {
             }
             assert!(iso != IsoReturn::Inside, "beyond the cap ({h1}) at {e}");
             n += 1;
-            let general = law.general_return(&e, rho, m, true, h1);
+            let (vol, dv) = split(&e);
+            let general = law.general_return(&vol, &dv, rho, m, true, h1);
             if let (IsoReturn::Root(a), Some(b)) = (iso, general) {
                 both += 1;
                 assert!((a - b).abs() <= 1e-10, "{a} vs {b} at {e}");
