@@ -237,3 +237,36 @@ fn hostile_names_and_times_are_rejected_naming_the_key() {
         "{err}"
     );
 }
+
+/// A pour whose exit lies outside the domain, and a negative snapshot time, are refused naming
+/// the key (the pour used to run with no IPs and exit 0). A snapshot beyond the stages is not
+/// an error (a shortened run is a common quick look): the run notes it and its summary lists
+/// it (`scene_run.rs`).
+#[test]
+fn a_pour_outside_the_domain_and_unreachable_snapshots_are_rejected() {
+    let cases: &[(&str, &str)] = &[
+        (
+            "sources.exit.center=[0.0, 0.0, \"500 mm\"]",
+            "sources.exit.center",
+        ),
+        // Inside at its centre, but the 15 mm disc crosses x = -60 mm.
+        (
+            "sources.exit.center=[\"-55 mm\", 0.0, \"100 mm\"]",
+            "sources.exit.center",
+        ),
+        ("output.snapshots=[\"-1 s\"]", "output.snapshots"),
+    ];
+    for (set, key_want) in cases {
+        let err =
+            scene::load(&example("pile.toml"), &[law_override(), set.to_string()]).expect_err(set);
+        assert!(
+            matches!(&err, SceneError::Invalid { key, .. } if key == key_want),
+            "{set}: {err}"
+        );
+    }
+    scene::load(
+        &example("pile.toml"),
+        &[law_override(), "output.snapshots=[\"9 s\"]".into()],
+    )
+    .unwrap();
+}

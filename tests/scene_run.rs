@@ -288,10 +288,19 @@ fn small_bed_settles_at_its_initial_packing() {
     let s = run(&opts(
         &sc,
         &dir.join("out"),
-        &["solver.viscosity={alpha = 1.0, beta = 0.0}"],
+        &[
+            "solver.viscosity={alpha = 1.0, beta = 0.0}",
+            "output.snapshots=[\"0.45 s\"]",
+        ],
     ))
     .unwrap();
     let t_end = f(&s["stages"][0]["end_time_s"]);
+    // A snapshot the stages allow but the settled run never reached is said, not dropped.
+    let missed = s["snapshots_missed"].as_array().unwrap();
+    assert_eq!(missed.len(), usize::from(t_end < 0.45), "{missed:?}");
+    if let Some(m) = missed.first() {
+        assert!(m.as_str().unwrap().contains("0.45 s"), "{m}");
+    }
     assert!(
         t_end < 0.5 - 1e-9,
         "hit the cap: max speed {}",
@@ -467,6 +476,26 @@ fn a_geostatic_fill_starts_at_rest_carrying_its_weight() {
         "unstrained {} m/s, geostatic {} m/s",
         vmax(u),
         vmax(g)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A fill thinner than two IP spacings along an axis (h0 = 150 mm on a 100 mm x 40 mm block)
+/// is refused before any work, naming the scene file and the source; it used to become one
+/// IP of the whole block's mass.
+#[test]
+fn a_fill_under_two_spacings_is_refused_naming_the_source() {
+    let dir = tmp("tinyfill");
+    let err = run(&opts(
+        &root().join("examples/heap-2d.toml"),
+        &dir.join("out"),
+        &["resolution.h0=\"150 mm\""],
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("heap-2d.toml") && err.contains("sources.bed") && err.contains("h0"),
+        "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

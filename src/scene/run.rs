@@ -205,6 +205,28 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     let mut m0 = None;
     for (name, lo, hi, packing, state) in &fills {
         let lat = lattice_fill([lo.x, lo.y, lo.z], [hi.x, hi.y, hi.z], h0, two_d);
+        // A fill thinner than two spacings along an axis is one IP (or one row) standing
+        // for the whole region: its mass and shape are not resolved at all. (A slab's depth
+        // may hold a single layer: it is the quasi-2D direction.)
+        let axes: &[usize] = if s.domain.dimension == Dimensionality::ThreeD {
+            &[0, 1, 2]
+        } else {
+            &[0, 2]
+        };
+        if let Some(&a) = axes.iter().find(|&&a| lat.counts[a] < 2) {
+            let ext = (hi - lo)[a];
+            return Err(SceneError::Invalid {
+                path: loaded.path.clone(),
+                key: format!("sources.{name}"),
+                msg: format!(
+                    "the fill is {ext:.4e} m along {}, under two IP spacings (h0 = {h0:.4e} m): \
+                     {} IPs in all; use a smaller resolution.h0 or a larger fill",
+                    ["x", "y", "z"][a],
+                    lat.positions.len()
+                ),
+            }
+            .into());
+        }
         let cell = lat.cell_volume();
         // m0 = packing rho_p dV of the first fill; later fills keep m0 and get the density
         // that makes their lattice carry their packing: rho = m0 / dV.
@@ -1166,6 +1188,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let z_floor = slit.as_ref().map(|s| s.1);
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
     let has_gates = scene.stages.iter().any(|s| !s.open.is_empty());
+    for m in super::validate::unreachable_snapshots(&scene) {
+        eprintln!("note: {m}");
+    }
     // Estimated end for the progress bar: stage caps in order.
     let t_total = {
         let mut t = rs.stage_t0;
@@ -1566,6 +1591,30 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             "checkpoint": ck_path.display().to_string(),
         },
     });
+    // Snapshots the run ended before (a stage that ended on its rest rule, or a gate that
+    // never opened): said, not silently missing.
+    let missed: Vec<String> = scene
+        .output
+        .snapshots
+        .iter()
+        .zip(&rs.snapshots_done)
+        .filter(|(_, done)| !**done)
+        .map(|(ts, _)| {
+            format!(
+                "output.snapshots: {} s was not written: the run ended at t = {t_end:.4} s{}",
+                ts.si,
+                match (has_gates, rs.t_open) {
+                    (true, Some(t)) => format!(" ({:.4} s after the gate opened)", t_end - t),
+                    (true, None) => " before any gate opened".to_string(),
+                    _ => String::new(),
+                }
+            )
+        })
+        .collect();
+    for m in &missed {
+        eprintln!("note: {m}");
+    }
+    summary["snapshots_missed"] = json!(missed);
     if let Some(c) = solver.coupling() {
         summary["air"] = c.report();
     }

@@ -223,6 +223,7 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 fills.push((name.clone(), b));
             }
             Source::Pour {
+                center,
                 diameter,
                 speed,
                 mass_rate,
@@ -231,6 +232,28 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                 ..
             } => {
                 positive(&format!("{key}.diameter"), diameter.si)?;
+                // The exit (a disc in 3D, a strip across the depth in a slab, a segment in
+                // 2D) must lie inside the domain, or its IPs are born outside it.
+                let c = si3(center);
+                let r = diameter.si / 2.0;
+                let lateral: &[usize] = match s.domain.dimension {
+                    Dimensionality::ThreeD => &[0, 1],
+                    _ => &[0],
+                };
+                let out_lat = lateral
+                    .iter()
+                    .any(|&k| c[k] - r < dom.0[k] - tol || c[k] + r > dom.1[k] + tol);
+                let out_z = c[2] < dom.0[2] - tol || c[2] > dom.1[2] + tol;
+                let out_y = s.domain.dimension == Dimensionality::Slab
+                    && (c[1] < dom.0[1] - tol || c[1] > dom.1[1] + tol);
+                if out_lat || out_z || out_y {
+                    return Err(bad(
+                        &format!("{key}.center"),
+                        format!(
+                            "the exit (centre {c:?} m, radius {r} m) does not lie inside the domain {dom:?}"
+                        ),
+                    ));
+                }
                 positive(&format!("{key}.mass_rate"), mass_rate.si)?;
                 if speed.si < 0.0 {
                     return Err(bad(&format!("{key}.speed"), "must not be negative".into()));
@@ -370,9 +393,55 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             ));
         }
     }
+    for ts in &s.output.snapshots {
+        if !(ts.si.is_finite() && ts.si >= 0.0) {
+            return Err(bad(
+                "output.snapshots",
+                format!(
+                    "{} s: a snapshot time must be finite and not negative",
+                    ts.si
+                ),
+            ));
+        }
+    }
     positive("output.interval", s.output.interval.si)?;
     if let Some(c) = s.output.checkpoint_interval {
         positive("output.checkpoint_interval", c.si)?;
     }
     Ok(())
+}
+
+/// The latest simulation time the stages allow (each stage's `t_end`, or its start plus its
+/// `duration`, whichever comes first), or None when a stage has no cap.
+pub(super) fn latest_end(s: &Scene) -> Option<f64> {
+    let mut latest = Some(0.0f64);
+    for st in &s.stages {
+        latest = match (latest, st.t_end, st.duration) {
+            (Some(t), Some(te), Some(d)) => Some(te.si.min(t + d.si)),
+            (Some(_), Some(te), None) => Some(te.si),
+            (Some(t), None, Some(d)) => Some(t + d.si),
+            _ => None,
+        };
+    }
+    latest
+}
+
+/// Notes on snapshot times the stages can never reach (times count from the gate's opening,
+/// or from 0, so one beyond [`latest_end`] is never written): said before the run starts, and
+/// listed again in the summary with every other snapshot the run ended before.
+pub(super) fn unreachable_snapshots(s: &Scene) -> Vec<String> {
+    let Some(latest) = latest_end(s) else {
+        return vec![];
+    };
+    s.output
+        .snapshots
+        .iter()
+        .filter(|ts| ts.si > latest + 1e-9)
+        .map(|ts| {
+            format!(
+                "output.snapshots: {} s lies beyond the stages' latest end, t = {latest} s: it will not be written",
+                ts.si
+            )
+        })
+        .collect()
 }
