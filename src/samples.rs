@@ -173,9 +173,19 @@ pub fn read_csv<R: Read>(r: R, path: &Path) -> Result<Vec<Sample>, SampleError> 
         }
     }
     let mut out = Vec::new();
+    // Grain density rho_b / phi implied by each run's first sample: every later sample of the
+    // run must agree (one material per run).
+    let mut grain: BTreeMap<String, (f64, u64)> = BTreeMap::new();
     for rec in rd.records() {
         let rec = rec.map_err(csv_err)?;
         let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        let physical = |i: usize, msg: String| SampleError::Field {
+            path: path.to_path_buf(),
+            line,
+            field: header.get(i).unwrap_or("?").to_string(),
+            value: rec.get(i).unwrap_or("").to_string(),
+            msg,
+        };
         let field = |i: usize| -> Result<f64, SampleError> {
             let raw = rec.get(i).unwrap_or("");
             let bad = |msg: &str| SampleError::Field {
@@ -213,12 +223,31 @@ pub fn read_csv<R: Read>(r: R, path: &Path) -> Result<Vec<Sample>, SampleError> 
             }
             extra.insert(header[i].to_string(), field(i)?);
         }
+        let (rho_b, phi) = (field(3)?, field(4)?);
+        if rho_b <= 0.0 {
+            return Err(physical(3, "a bulk density must be positive".into()));
+        }
+        if !(phi > 0.0 && phi < 1.0) {
+            return Err(physical(4, "a solid fraction must lie in (0, 1)".into()));
+        }
+        let run = rec.get(0).unwrap_or("").to_string();
+        let implied = rho_b / phi;
+        let (first, first_line) = *grain.entry(run.clone()).or_insert((implied, line));
+        if (implied / first - 1.0).abs() > 1e-3 {
+            return Err(physical(
+                4,
+                format!(
+                    "rho_b / phi = {implied:.6} kg/m^3 (rho_b {rho_b}) disagrees with the grain \
+                     density {first:.6} kg/m^3 of run '{run}' at line {first_line} by more than 0.1 %"
+                ),
+            ));
+        }
         out.push(Sample {
-            run: rec.get(0).unwrap_or("").to_string(),
+            run,
             step,
             time: field(2)?,
-            rho_b: field(3)?,
-            phi: field(4)?,
+            rho_b,
+            phi,
             e: tensor(5)?,
             d: tensor(11)?,
             s: tensor(17)?,
@@ -268,6 +297,37 @@ mod tests {
             msg.contains("x.csv") && msg.contains("line 2") && msg.contains("rho_b"),
             "{msg}"
         );
+    }
+
+    /// A non-positive bulk density, a solid fraction outside (0, 1), and a bulk density that
+    /// disagrees with phi and the run's grain density are refused naming the line and field.
+    #[test]
+    fn impossible_densities_are_named() {
+        let mut buf = Vec::new();
+        let mut b = sample(0.0);
+        b.rho_b = 1530.0; // phi 0.6 says 1500 for this run's grains (2500 kg/m^3)
+        write_csv(&mut buf, &[sample(0.0), b]).unwrap();
+        let good = String::from_utf8(buf).unwrap();
+        let cases = [
+            (good.replacen(",1500,", ",-1500,", 1), "line 2", "rho_b"),
+            (good.replacen(",1500,", ",0,", 1), "line 2", "rho_b"),
+            (good.replacen(",0.6,", ",1.2,", 1), "line 2", "phi"),
+            (good.clone(), "line 3", "phi"),
+        ];
+        for (text, line, field) in cases {
+            let err = read_csv(text.as_bytes(), Path::new("d.csv")).unwrap_err();
+            let msg = err.to_string();
+            assert!(
+                msg.contains("d.csv") && msg.contains(line) && msg.contains(field),
+                "{msg}"
+            );
+        }
+        // 0.1 % agreement is enough (hand-written CSVs round phi).
+        let mut ok = sample(0.0);
+        ok.rho_b = 1500.5;
+        let mut buf = Vec::new();
+        write_csv(&mut buf, &[sample(0.0), ok]).unwrap();
+        read_csv(&buf[..], Path::new("ok.csv")).unwrap();
     }
 
     #[test]

@@ -109,6 +109,39 @@ fn impossible_values_are_rejected() {
     assert!(err(&v).contains("e0 must be > 0"));
 }
 
+/// A coefficient or a stiffness out of scale (1e300 for a typo) passes every sign and
+/// finiteness check but gives astronomical stresses: refused, naming the bound. The shipped
+/// fitted laws lie orders of magnitude inside it.
+#[test]
+fn coefficients_out_of_scale_are_rejected() {
+    let mut v = good_json();
+    v["coefficients"]["A1"]["params"]["a"]["value"] = 1e300.into();
+    assert!(err(&v).contains("beyond any granular bulk stress"));
+    let mut v = good_json();
+    v["state_equation"]["gamma"]["value"] = 1e300.into();
+    assert!(err(&v).contains("beyond any granular bulk stress"));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibration");
+    for f in ["glass-200um.json", "glass-200um-monotonic.json"] {
+        LawFile::load_law(&root.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    }
+    // The mu(I) comparator's pressure is bounded the same way.
+    let p = root.join("glass-200um-mu-i.json");
+    let mut m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+    grainsph::law::AnyLaw::load(&p).unwrap();
+    m["state_equation"]["gamma"]["value"] = 1e300.into();
+    let dir = std::env::temp_dir().join(format!("grainsph-lawscale-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("mu.json");
+    std::fs::write(&bad, serde_json::to_string(&m).unwrap()).unwrap();
+    let e = grainsph::law::AnyLaw::load(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("mu.json") && e.contains("beyond any granular bulk stress"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn inconsistent_units_are_rejected() {
     let mut v = good_json();

@@ -187,6 +187,27 @@ fn a_small_sweep_tabulates_fails_gracefully_and_does_not_depend_on_jobs() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A sweep whose every variant fails (both under 1e6 m/s^2 gravity) is an error naming the
+/// count and the first diagnosis, with the tables still written (it used to exit 0).
+#[test]
+fn a_sweep_where_every_variant_fails_is_an_error() {
+    let dir = tmp("allfail");
+    let sc = slit_scene(&dir);
+    let vary = [
+        "solver.courant=0.3,0.15",
+        "domain.gravity=[0.0, 0.0, -1.0e6]",
+    ];
+    let err = sweep(&opts(sc, dir.join("a"), &vary, 1)).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        matches!(err, grainsph::sweep::SweepError::AllFailed { n: 2, .. }),
+        "{msg}"
+    );
+    assert!(msg.contains("courant-0.3"), "{msg}");
+    assert!(dir.join("a/sweep.json").is_file() && dir.join("a/sweep.csv").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn hopper_with(solver: &str, resolution: &str) -> String {
     let text = std::fs::read_to_string(root().join("examples/hopper-preview.toml")).unwrap();
     text.replace("h0 = \"5 mm\"\n", resolution).replace(

@@ -3,7 +3,10 @@
 
 use super::config::ParamSpec;
 use crate::law::{ClampCounts, Units, YuuUmekage};
-use argmin::core::{CostFunction, Error as ArgminError, Executor, Jacobian, Operator, State};
+use argmin::core::{
+    CostFunction, Error as ArgminError, Executor, Jacobian, Operator, State, TerminationReason,
+    TerminationStatus,
+};
 use argmin::solver::gaussnewton::GaussNewtonLS;
 use argmin::solver::linesearch::condition::ArmijoCondition;
 use argmin::solver::linesearch::BacktrackingLineSearch;
@@ -501,6 +504,8 @@ pub struct Solved {
     pub method: String,
     /// Local-solver iterations (Jacobians).
     pub iterations: u64,
+    /// Whether the last local solve met its convergence test (not stopped by `max_iters`).
+    pub converged: bool,
 }
 
 fn best_of(p: &Problem) -> (f64, DVector<f64>) {
@@ -520,6 +525,13 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
     p.record(u0, &r0);
     let c0 = r0.norm_squared();
     let iters = std::cell::Cell::new(0u64);
+    let converged = std::cell::Cell::new(false);
+    let met = |st: &TerminationStatus| {
+        matches!(
+            st,
+            TerminationStatus::Terminated(TerminationReason::SolverConverged)
+        )
+    };
     let local = |p: &Arc<Problem>, start: DVector<f64>| -> bool {
         p.calls.store(0, Ordering::Relaxed);
         p.guard
@@ -530,7 +542,10 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
                 Executor::new(prob, super::lm::LevenbergMarquardt::default())
                     .configure(|s| s.param(start).max_iters(max_iters))
                     .run()
-                    .map(|r| iters.set(iters.get() + r.state().get_iter()))
+                    .map(|r| {
+                        iters.set(iters.get() + r.state().get_iter());
+                        converged.set(met(r.state().get_termination_status()));
+                    })
                     .is_ok()
             }
             SolverKind::GaussNewtonLs => {
@@ -547,8 +562,12 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
                 Executor::new(prob, gn)
                     .configure(|s| s.param(start).max_iters(max_iters))
                     .run()
-                    .map(|r| r.state().get_termination_status().terminated())
-                    .is_ok()
+                    .map(|r| {
+                        iters.set(iters.get() + r.state().get_iter());
+                        converged.set(met(r.state().get_termination_status()));
+                        r.state().get_termination_status().terminated()
+                    })
+                    .is_ok_and(|t| t)
             }
         }
     };
@@ -584,6 +603,8 @@ pub fn solve(problem: Problem, u0: &DVector<f64>, max_iters: u64, solver: Solver
         cost: c,
         method,
         iterations: iters.get(),
+        // A start that already fits to round-off has nothing to converge.
+        converged: converged.get() || c <= 1e-24 * r0.len() as f64,
     }
 }
 

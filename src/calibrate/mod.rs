@@ -127,6 +127,20 @@ pub enum CalibrateError {
         "the fitted law is physically impossible ({0}); no law file written, see the report {1}"
     )]
     Impossible(String, String),
+    /// The stage that fixes the law stopped at its iteration limit before converging.
+    #[error(
+        "the fit did not converge: stage '{stage}' stopped after {iterations} iterations at \
+         fit.max_iters = {max_iters} before meeting its convergence test; raise fit.max_iters \
+         (no law file written)"
+    )]
+    NotConverged {
+        /// Stage name.
+        stage: String,
+        /// Iterations of its best start.
+        iterations: u64,
+        /// The configured limit.
+        max_iters: u64,
+    },
 }
 
 /// One stage's outcome.
@@ -150,6 +164,10 @@ pub struct StageReport {
     pub starts: usize,
     /// Local-solver iterations of the best start.
     pub iterations: u64,
+    /// Whether the best start met the solver's convergence test (false: stopped by
+    /// `fit.max_iters`). Absent in older reports.
+    #[serde(default)]
+    pub converged: bool,
     /// Skipped (no runs for this stage, or nothing free): why.
     pub skipped: Option<String>,
 }
@@ -350,6 +368,7 @@ impl Ctx<'_> {
             method: String::new(),
             starts: 0,
             iterations: 0,
+            converged: true,
             skipped: Some(why),
         };
         if free.is_empty() {
@@ -432,6 +451,7 @@ impl Ctx<'_> {
             method: best.method.clone(),
             starts,
             iterations: best.iterations,
+            converged: best.converged,
             skipped: None,
         });
         Ok(Some((p, best.u, best.cost)))
@@ -1014,6 +1034,24 @@ pub fn fit_samples(
         law_out.plasticity = Some(crate::law::Plasticity { reset_density: rd });
     }
     let mut warnings = Vec::new();
+    // The last fitted stage fixes the law: it must converge. Earlier stages only give later
+    // ones their start, so one stopped at the limit is a warning.
+    let fitted: Vec<&StageReport> = ctx.reports.iter().filter(|r| r.skipped.is_none()).collect();
+    if let Some((last, earlier)) = fitted.split_last() {
+        if !last.converged {
+            return Err(CalibrateError::NotConverged {
+                stage: last.stage.clone(),
+                iterations: last.iterations,
+                max_iters: cfg.fit.max_iters,
+            });
+        }
+        for r in earlier.iter().filter(|r| !r.converged) {
+            warnings.push(format!(
+                "stage '{}' stopped after {} iterations at fit.max_iters = {} before its convergence test; later stages start from it",
+                r.stage, r.iterations, cfg.fit.max_iters
+            ));
+        }
+    }
     if singular.0 < 1e-6 {
         warnings.push(format!(
             "ill-conditioned design (reciprocal condition {:.2e}); weakest direction: {}",

@@ -203,6 +203,16 @@ impl MuI {
                 "rho_range [{lo}, {hi}] must be finite, > 0, ordered"
             ));
         }
+        // A state equation out of scale (gamma 1e300) passes the checks above: bound the
+        // pressure over the fitted range as the Yuu & Umekage check does.
+        let p = self.state.pressure(hi.min(self.rho_cap()));
+        let cap = super::yuu_umekage::MAX_STRESS;
+        if !(p.is_finite() && p <= cap) {
+            return Some(format!(
+                "the state equation gives p = {p:e} Pa at the top of the fitted range \
+                 ({hi} kg/m^3), beyond any granular bulk stress ({cap:e} Pa): a parameter out of scale?"
+            ));
+        }
         None
     }
 }

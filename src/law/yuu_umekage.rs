@@ -928,9 +928,54 @@ impl YuuUmekage {
                 ));
             }
         }
+        // Coefficients out of scale (a typo of 1e300 for 3.0) pass every check above and give
+        // astronomically large stresses: bound the stress over the fitted range.
+        let rho = v.rho_b[1].min(self.state.rho_cap());
+        let top = v.strain[1];
+        let rate = if v.rate[1].is_finite() {
+            v.rate[1]
+        } else {
+            0.0
+        };
+        let modes = [
+            Matrix3::from_diagonal(&nalgebra::Vector3::new(0.0, 0.0, -1.0)),
+            Matrix3::identity() * (-1.0 / 3f64.sqrt()),
+            Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 0.0, -1.0)) / 2f64.sqrt(),
+            Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0) / 2f64.sqrt(),
+        ];
+        let p = self.state.pressure(rho);
+        if !(p.is_finite() && p <= MAX_STRESS) {
+            return Some(format!(
+                "the state equation gives P = {p:e} Pa at rho_b = {rho} kg/m^3 inside the fitted \
+                 range, beyond any granular bulk stress ({MAX_STRESS:e} Pa): a parameter out of scale?"
+            ));
+        }
+        let mut cc = ClampCounts::default();
+        for m in &modes {
+            for frac in [0.01, 0.1, 0.5, 1.0] {
+                for sgn in [1.0, -1.0] {
+                    let e = m * (sgn * frac * top);
+                    let d = m * (sgn * rate);
+                    let st = ConstitutiveLaw::stress(self, &e, &d, rho, &mut cc);
+                    let n = st.norm();
+                    if !(n.is_finite() && n <= MAX_STRESS) {
+                        return Some(format!(
+                            "the law gives |sigma| = {n:e} Pa at rho_b = {rho} kg/m^3, |E| = {:e} \
+                             inside its fitted range, beyond any granular bulk stress ({MAX_STRESS:e} Pa): \
+                             a coefficient out of scale?",
+                            frac * top
+                        ));
+                    }
+                }
+            }
+        }
         None
     }
 }
+
+/// Largest stress a law may give inside its fitted range, Pa: 10 GPa, a sixth of the Young's
+/// modulus of glass and orders above any bulk stress a DEM calibration reaches.
+pub const MAX_STRESS: f64 = 1e10;
 
 impl ConstitutiveLaw for YuuUmekage {
     #[inline]

@@ -44,6 +44,16 @@ pub enum SweepError {
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Threads(String),
+    /// Every variant failed: nothing was measured (the tables and `sweep.json` are written).
+    #[error("every one of the {n} variants failed (see {}); the first: {first}", summary.display())]
+    AllFailed {
+        /// Number of variants.
+        n: usize,
+        /// `OUTDIR/sweep.json`.
+        summary: PathBuf,
+        /// The first variant's name and diagnosis.
+        first: String,
+    },
     /// The stability study's base scene could not be set up.
     #[error("stability base scene {path}: {msg}")]
     Stability {
@@ -444,6 +454,13 @@ pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
     let js = opts.out.join("sweep.json");
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
     std::fs::write(&js, text).map_err(io(&js))?;
+    if !rows.is_empty() && rows.iter().all(|r| r.status != "ok") {
+        return Err(SweepError::AllFailed {
+            n: rows.len(),
+            summary: js,
+            first: format!("{}: {}", rows[0].variant.name, rows[0].diagnosis),
+        });
+    }
     Ok(summary)
 }
 
