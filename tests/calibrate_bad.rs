@@ -237,3 +237,31 @@ fn an_unconverged_fit_is_an_error_naming_max_iters() {
         .unwrap();
     assert!(last.converged, "{last:?}");
 }
+
+/// One sample with S_xx = 1e12 Pa (a unit slip) among a thousand sane ones drags the fit to
+/// a law of 1e13 Pa stresses. `grainsph fit` used to write it as "fitted" (RMSE 5e9 Pa, no
+/// warning); now the law fails the stress bound every law file must meet, so no law file is
+/// written and the error names the bound and the report.
+#[test]
+fn an_absurd_sample_gives_no_law_file() {
+    let mut s = samples();
+    let k = s.len() / 2;
+    s[k].s[(0, 0)] = 1e12;
+    let dir = std::env::temp_dir().join(format!("grainsph-absurd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut buf = Vec::new();
+    grainsph::samples::write_csv(&mut buf, &s).unwrap();
+    std::fs::write(dir.join("s.csv"), buf).unwrap();
+    let text = synth::config_toml(&handwritten::glass_200um(), "s.csv", 0.1, true);
+    std::fs::write(dir.join("c.toml"), text).unwrap();
+    let out = dir.join("law.json");
+    let e = grainsph::calibrate::run_fit(&dir.join("c.toml"), &out, Some(false))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("physically impossible") && e.contains("beyond any granular bulk stress"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -272,3 +272,72 @@ fn unidentifiable_columns_are_named() {
     let e = UserMap::parse(&["cell.txt:c_p[1]=pressure".to_string()]).unwrap_err();
     assert!(e.to_string().contains("unknown meaning 'pressure'"), "{e}");
 }
+
+/// An atom at x = 1e300 (finite, so not a NaN error, but it turns every moment into NaN), and
+/// an atom ID that appears twice in one frame: each named by its line.
+#[test]
+fn impossible_atoms_are_named_by_line() {
+    let mut l = lines(&text("atoms.dump.gz"));
+    let mut w: Vec<String> = l[20].split_whitespace().map(|s| s.to_string()).collect();
+    w[4] = "1e300".into(); // x
+    l[20] = w.join(" ");
+    let d = run_dir("far", &[("atoms.dump", join(&l)), ("in.far", deck())]);
+    let e = run(&d).to_string();
+    assert!(
+        e.contains("atoms.dump") && e.contains("line 21") && e.contains("position x"),
+        "{e}"
+    );
+    let mut l = lines(&text("atoms.dump.gz"));
+    let id = l[9].split_whitespace().next().unwrap().to_string();
+    let mut w: Vec<String> = l[30].split_whitespace().map(|s| s.to_string()).collect();
+    w[0] = id.clone();
+    l[30] = w.join(" ");
+    let d = run_dir("dupid", &[("atoms.dump", join(&l)), ("in.dupid", deck())]);
+    let e = run(&d).to_string();
+    assert!(
+        e.contains("line 31") && e.contains(&format!("atom id {id}")) && e.contains("line 10"),
+        "{e}"
+    );
+}
+
+/// A dump with only two of the three velocity columns (a dropped `vz` used to leave out the
+/// kinetic stress silently), and a two-byte file with the gzip magic (used to be skipped as
+/// "binary"): each an error naming the file.
+#[test]
+fn a_partial_vector_and_a_corrupt_gzip_are_errors() {
+    let l = lines(&text("atoms.dump.gz"));
+    // Drop the vz column (index 9) from the header and every row of every frame.
+    let mut out = vec![];
+    let mut in_rows = false;
+    for s in &l {
+        if s.starts_with("ITEM: ATOMS") {
+            out.push(s.replace(" vz", ""));
+            in_rows = true;
+        } else if s.starts_with("ITEM:") {
+            out.push(s.clone());
+            in_rows = false;
+        } else if in_rows {
+            let mut w: Vec<&str> = s.split_whitespace().collect();
+            w.remove(9);
+            out.push(w.join(" "));
+        } else {
+            out.push(s.clone());
+        }
+    }
+    let d = run_dir("novz", &[("atoms.dump", join(&out)), ("in.novz", deck())]);
+    let e = run(&d);
+    assert!(
+        matches!(&e, DemError::MissingColumn { line: 9, column, .. } if column.contains("vx vy vz")),
+        "{e}"
+    );
+    let d = run_dir("gz", &[("in.gz", deck())]);
+    std::fs::write(d.join("atoms.dump.gz"), [0x1f, 0x8b]).unwrap();
+    let err = discover(std::slice::from_ref(&d))
+        .map_err(|e| e.to_string())
+        .and_then(|src| ingest(src, &IngestOptions::default()).map_err(|e| e.to_string()))
+        .unwrap_err();
+    assert!(
+        err.contains("atoms.dump.gz") && err.contains("corrupt gzip"),
+        "{err}"
+    );
+}

@@ -41,7 +41,7 @@ fn f(v: &Value) -> f64 {
 /// (masses are m0 times integer counts).
 #[test]
 fn every_shipped_example_runs_a_step() {
-    let cases: [(&str, &[&str]); 5] = [
+    let cases: [(&str, &[&str]); 7] = [
         (
             "hopper-2d.toml",
             &[
@@ -65,6 +65,14 @@ fn every_shipped_example_runs_a_step() {
         ),
         ("pile.toml", &["stages.pour.t_end=\"0.1 ms\""]),
         ("pile-preview.toml", &["stages.pour.t_end=\"5 ms\""]),
+        ("pile-2d.toml", &["stages.pour.t_end=\"2 ms\""]),
+        (
+            "heap-2d.toml",
+            &[
+                "stages.settle.duration=\"20 us\"",
+                "stages.release.duration=\"20 us\"",
+            ],
+        ),
     ];
     for (name, set) in cases {
         let out = tmp(name);

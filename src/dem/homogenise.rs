@@ -583,6 +583,25 @@ fn atom_cols(path: &Path, frame: &Frame, cols: &Columns) -> Result<AtomCols> {
             present: frame.columns.join(" "),
         });
     }
+    // A vector quantity needs all three components: one or two of them is a malformed dump
+    // (a dropped `vz` would silently leave out the kinetic stress).
+    type Component = fn(usize) -> Meaning;
+    let groups: [(&str, Component); 3] = [
+        ("x y z", Meaning::Pos),
+        ("xs ys zs", Meaning::ScaledPos),
+        ("vx vy vz", Meaning::Vel),
+    ];
+    for (names, m) in groups {
+        let n = (0..3).filter(|&k| cols.find(m(k)).is_some()).count();
+        if n > 0 && n < 3 {
+            return Err(DemError::MissingColumn {
+                path: path.to_path_buf(),
+                line: frame.header_line,
+                column: format!("all three of {names} (or none)"),
+                present: frame.columns.join(" "),
+            });
+        }
+    }
     Ok(AtomCols {
         mass: cols.find(Meaning::Mass),
         radius,
@@ -608,6 +627,54 @@ fn atom_position(
     }
     let [a, b, c] = ac.scaled?;
     Some(Vector3::new(lo[0], lo[1], lo[2]) + h * Vector3::new(r[a], r[b], r[c]))
+}
+
+/// Atoms that cannot be: a position farther from the box than 1000 box lengths (unwrapped
+/// coordinates drift by whole periods, never that far; 1e300 would turn every moment into NaN),
+/// or an atom ID that appears twice in one frame. Each names the row's line and the field.
+fn check_atoms(path: &Path, f: &Frame, ac: &AtomCols) -> Result<()> {
+    let (cell, lo) = f.bounds.cell();
+    let h = cell.h();
+    let ext = (0..3)
+        .map(|k| h.column(k).norm())
+        .fold(0.0f64, f64::max)
+        .max(1e-300);
+    let center = Vector3::new(lo[0], lo[1], lo[2]) + h * Vector3::new(0.5, 0.5, 0.5);
+    let mut seen =
+        std::collections::HashMap::with_capacity(if ac.id.is_some() { f.n_rows() } else { 0 });
+    for i in 0..f.n_rows() {
+        let line = f.header_line + 1 + i as u64;
+        if let Some(x) = atom_position(f, i, ac, &h, lo) {
+            let d = x - center;
+            if let Some(k) = (0..3).find(|&k| d[k].is_nan() || d[k].abs() > 1000.0 * ext) {
+                return Err(DemError::Format {
+                    path: path.to_path_buf(),
+                    line,
+                    msg: format!(
+                        "step {}: atom position {} = {:e} m lies {:e} box lengths from the box",
+                        f.step,
+                        ["x", "y", "z"][k],
+                        x[k],
+                        d[k].abs() / ext
+                    ),
+                });
+            }
+        }
+        if let Some(c) = ac.id {
+            let id = f.row(i)[c];
+            if let Some(first) = seen.insert(id.to_bits(), line) {
+                return Err(DemError::Format {
+                    path: path.to_path_buf(),
+                    line,
+                    msg: format!(
+                        "step {}: atom id {id} appears twice in the frame (first at line {first})",
+                        f.step
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 fn process_atoms(f: &Frame, ac: &AtomCols, rho_p_deck: Option<f64>, rec: &mut Record) {
@@ -912,6 +979,7 @@ fn read_run(
             return Ok(None);
         }
         last_atom_step = Some(af.step);
+        check_atoms(path, af, ac)?;
         let rec = recs.entry(af.step).or_default();
         process_atoms(af, ac, rho_p_deck, rec);
         if want_ids {

@@ -186,7 +186,16 @@ pub fn head_lines(path: &Path, n: usize) -> Result<Option<Vec<String>>> {
     } else {
         f.take(8192).read_to_end(&mut raw)
     };
-    if res.is_err() {
+    if let Err(e) = res {
+        // A file that starts with the gzip magic but does not inflate is a damaged dump, not
+        // a binary restart: say so rather than skip it.
+        if gz {
+            return Err(DemError::Format {
+                path: path.to_path_buf(),
+                line: 1,
+                msg: format!("corrupt gzip stream: {e}"),
+            });
+        }
         return Ok(None);
     }
     if raw.contains(&0) {
