@@ -120,6 +120,10 @@ enum Cmd {
         /// Stop (writing a checkpoint) at this simulation time, s: an interrupted run.
         #[arg(long, hide = true)]
         stop_at: Option<f64>,
+        /// Start the run even when its estimated memory or step count is beyond the limits
+        /// (printed before a run starts).
+        #[arg(long)]
+        yes: bool,
         /// Skip the PNG figures.
         #[arg(long)]
         no_figures: bool,
@@ -248,6 +252,7 @@ fn main() {
             quiet,
             resume,
             stop_at,
+            yes,
             no_figures,
             threads,
             progress_every,
@@ -276,6 +281,7 @@ fn main() {
                 law,
                 out: resume.clone().unwrap_or(out),
                 overrides: set,
+                yes,
                 quiet,
                 resume: resume.is_some(),
                 stop_at,

@@ -341,3 +341,19 @@ fn a_partial_vector_and_a_corrupt_gzip_are_errors() {
         "{err}"
     );
 }
+
+/// `NUMBER OF ATOMS 99999999999999` used to abort ingest allocating 1.3e16 bytes: the rows
+/// are read as they come, and the frame ends truncated, naming the file and the line.
+#[test]
+fn an_absurd_atom_count_is_a_truncated_frame() {
+    let mut l = lines(&text("atoms.dump.gz"));
+    assert_eq!(l[2], "ITEM: NUMBER OF ATOMS");
+    l[3] = "99999999999999".into();
+    let d = run_dir("natoms", &[("atoms.dump", join(&l)), ("in.natoms", deck())]);
+    let e = run(&d);
+    let msg = e.to_string();
+    assert!(
+        msg.contains("atoms.dump") && (msg.contains("truncated") || msg.contains("expected")),
+        "{msg}"
+    );
+}

@@ -507,3 +507,51 @@ fn a_fill_under_two_spacings_is_refused_naming_the_source() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The cost is estimated from the checked scene before anything is allocated: a resolution
+/// no machine holds is refused outright (it used to panic with "capacity overflow" or abort
+/// allocating 1e12 bytes), a step count beyond the limit (a fixed step of 1e-15 s: 3e14 steps)
+/// needs `--yes` and leaves no OUTDIR without it, and with it the run starts; every summary
+/// carries the estimate.
+#[test]
+fn the_cost_is_estimated_and_beyond_the_limits_needs_consent() {
+    let dir = tmp("estimate");
+    let pile = root().join("examples/pile-preview.toml");
+    let err = run(&opts(&pile, &dir.join("a"), &["resolution.h0=\"10 um\""]))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("pile-preview.toml") && err.contains("resolution") && err.contains("IPs"),
+        "{err}"
+    );
+    let set = ["solver.dt_fixed=\"1e-15 s\""];
+    let err = run(&opts(&pile, &dir.join("b"), &set)).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        matches!(err, grainsph::scene::run::RunError::TooLarge { .. })
+            && msg.contains("3.00e14 steps")
+            && msg.contains("--yes"),
+        "{msg}"
+    );
+    assert!(!dir.join("b").exists());
+    let mut o = opts(&pile, &dir.join("c"), &set);
+    o.yes = true;
+    o.stop_at = Some(1e-14);
+    let s = run(&o).unwrap();
+    assert!(s["stopped_at"].as_f64().is_some(), "{s}");
+    // An ordinary run records its estimate: the preview's 0.106 kg/s for 0.15 s.
+    let s = run(&opts(
+        &pile,
+        &dir.join("d"),
+        &["stages.pour.t_end=\"2 ms\""],
+    ))
+    .unwrap();
+    let e = &s["estimate"];
+    let m0 = f(&s["m0_kg"]);
+    let want = 0.106 * 0.15 / m0;
+    assert!(
+        (f(&e["ips_max"]) / want - 1.0).abs() < 0.05,
+        "{e} vs {want}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -342,7 +342,16 @@ impl DumpReader {
         }
         let ncol = frame.columns.len();
         frame.data.clear();
-        frame.data.reserve(count as usize * ncol);
+        // The count is the file's claim: reserve at most 4 Mi values up front and grow with
+        // the rows actually read, so a corrupt count (1e14) ends as a truncated-frame error
+        // instead of an abort allocating it.
+        let want = usize::try_from(count)
+            .unwrap_or(usize::MAX)
+            .saturating_mul(ncol)
+            .min(1 << 22);
+        if frame.data.try_reserve(want).is_err() {
+            return Err(self.format(format!("cannot allocate {want} values for the frame")));
+        }
         for r in 0..count {
             if !self.advance()? {
                 return Err(DemError::Truncated {

@@ -3,6 +3,7 @@
 //! whole before step 0.
 
 pub mod build;
+pub mod estimate;
 pub mod presets;
 pub mod run;
 pub mod schema;

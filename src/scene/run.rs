@@ -76,6 +76,14 @@ pub enum RunError {
         /// OUTDIR.
         out: PathBuf,
     },
+    /// The estimated cost is beyond the limits and `--yes` was not given.
+    #[error("{msg}; the estimate: {estimate}. Run with --yes to start it anyway")]
+    TooLarge {
+        /// What is beyond which limit.
+        msg: String,
+        /// [`super::estimate::Estimate::describe`].
+        estimate: String,
+    },
     /// The scene asks for something the runner does not implement.
     #[error("{key}: {msg}")]
     Unsupported {
@@ -97,6 +105,8 @@ pub struct RunOptions {
     pub out: PathBuf,
     /// `key=value` overrides.
     pub overrides: Vec<String>,
+    /// Start a run whose estimate exceeds the limits ([`super::estimate`]).
+    pub yes: bool,
     /// No progress bar.
     pub quiet: bool,
     /// Continue from `OUT/checkpoint.json`.
@@ -143,6 +153,8 @@ pub struct Setup {
     pub h0: f64,
     /// IP mass, kg (kg/m in 2D).
     pub m0: f64,
+    /// The run's estimated cost.
+    pub estimate: super::estimate::Estimate,
 }
 
 fn build_law(l: &LoadedScene) -> Result<AnyLaw, RunError> {
@@ -201,6 +213,30 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         }
         _ => unreachable!("validated: exactly one of h0 and ip_count"),
     };
+    // The cost, before anything is allocated in proportion to the scene: a scene far beyond
+    // anything allocatable is refused here; `run` asks for `--yes` beyond the soft limits.
+    let first_packing = fills.first().map(|f| f.3).or_else(|| {
+        s.sources.values().find_map(|src| match src {
+            Source::Pour { packing, .. } => Some(*packing),
+            _ => None,
+        })
+    });
+    let m0_est = first_packing.unwrap_or(0.6) * rho_p * h0.powi(if two_d { 2 } else { 3 });
+    let est = super::estimate::estimate(s, h0, m0_est, |r| law.sound_speed(r));
+    if est.ips_max.is_nan() || est.ips_max > super::estimate::HARD_MAX_IPS {
+        return Err(SceneError::Invalid {
+            path: loaded.path.clone(),
+            key: "resolution".into(),
+            msg: format!(
+                "h0 = {h0:e} m makes {:.3e} IPs (about {:.3e} GB), beyond the {:.0e} any machine \
+                 holds: use a larger resolution.h0",
+                est.ips_max,
+                est.memory_bytes / 1e9,
+                super::estimate::HARD_MAX_IPS
+            ),
+        }
+        .into());
+    }
     let mut particles = Particles::new();
     let mut m0 = None;
     for (name, lo, hi, packing, state) in &fills {
@@ -341,6 +377,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         law,
         h0,
         m0,
+        estimate: est,
     })
 }
 
@@ -1058,6 +1095,20 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let law_sha = sha256_file(&loaded.law_path).map_err(io(&loaded.law_path))?;
     let law_status = AnyLaw::status_of(&loaded.law_path)?;
     let st = setup(loaded)?;
+    if !opts.quiet {
+        eprintln!("estimate: {}", st.estimate.describe());
+    }
+    if !opts.yes {
+        if let Some(why) = st
+            .estimate
+            .needs_consent(super::estimate::available_memory())
+        {
+            return Err(RunError::TooLarge {
+                msg: format!("{}: {why}", scene_path.display()),
+                estimate: st.estimate.describe(),
+            });
+        }
+    }
     // OUTDIR only once the scene is valid and built: a refused scene leaves no folder.
     std::fs::create_dir_all(out).map_err(io(out))?;
     let scene = st.loaded.scene.clone();
@@ -1615,6 +1666,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         eprintln!("note: {m}");
     }
     summary["snapshots_missed"] = json!(missed);
+    summary["estimate"] = json!(st.estimate);
     if let Some(c) = solver.coupling() {
         summary["air"] = c.report();
     }

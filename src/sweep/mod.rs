@@ -272,6 +272,8 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         law: None,
         out: dir.clone(),
         overrides,
+        // A variant beyond the limits is a failed row with the estimate in its diagnosis.
+        yes: false,
         quiet: true,
         resume: false,
         stop_at: None,
