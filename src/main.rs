@@ -282,6 +282,7 @@ fn main() {
                 out: resume.clone().unwrap_or(out),
                 overrides: set,
                 yes,
+                checkpoint_wall_s: None,
                 quiet,
                 resume: resume.is_some(),
                 stop_at,

@@ -555,3 +555,40 @@ fn the_cost_is_estimated_and_beyond_the_limits_needs_consent() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A scene without `output.checkpoint_interval` still checkpoints on a wall-time clock while
+/// it runs (10 min by default; every step here), so a killed run is resumable: the checkpoint
+/// appears before the run ends, and the interrupted run resumes to the end.
+#[test]
+fn a_run_without_an_interval_checkpoints_on_the_wall_clock() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let dir = tmp("wallck");
+    let out = dir.join("out");
+    let mut o = opts(&root().join("examples/pile-preview.toml"), &out, &[]);
+    let stop = Arc::new(AtomicBool::new(false));
+    o.interrupt = Some(stop.clone());
+    o.checkpoint_wall_s = Some(0.0);
+    let h = std::thread::spawn(move || run(&o));
+    let ck = out.join("checkpoint.json");
+    let t0 = std::time::Instant::now();
+    while !ck.exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    stop.store(true, Ordering::Relaxed);
+    let r = h.join().unwrap();
+    assert!(
+        matches!(r, Err(grainsph::scene::run::RunError::Interrupted { .. })),
+        "the run ended before its first checkpoint: {r:?}"
+    );
+    let mut o = opts(&root().join("examples/pile-preview.toml"), &out, &[]);
+    o.scene = None;
+    o.resume = true;
+    let s = run(&o).unwrap();
+    assert!(
+        (f(&s["sim_time_s"]) - 0.3).abs() < 1e-9,
+        "{}",
+        s["sim_time_s"]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

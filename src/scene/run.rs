@@ -94,6 +94,9 @@ pub enum RunError {
     },
 }
 
+/// Wall time between checkpoints of a scene without `output.checkpoint_interval`, s.
+pub const WALL_CHECKPOINT_S: f64 = 600.0;
+
 /// Options of one run (the command line of `grainsph run`).
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -107,6 +110,9 @@ pub struct RunOptions {
     pub overrides: Vec<String>,
     /// Start a run whose estimate exceeds the limits ([`super::estimate`]).
     pub yes: bool,
+    /// Wall time between checkpoints when the scene sets no `output.checkpoint_interval`, s
+    /// (None: [`WALL_CHECKPOINT_S`]).
+    pub checkpoint_wall_s: Option<f64>,
     /// No progress bar.
     pub quiet: bool,
     /// Continue from `OUT/checkpoint.json`.
@@ -1239,6 +1245,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let z_floor = slit.as_ref().map(|s| s.1);
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
     let has_gates = scene.stages.iter().any(|s| !s.open.is_empty());
+    let mut last_ck_wall = std::time::Instant::now();
     for m in super::validate::unreachable_snapshots(&scene) {
         eprintln!("note: {m}");
     }
@@ -1416,7 +1423,14 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 interrupted = true;
                 break 'stages;
             }
-            if t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts) {
+            // Without a simulation-time interval, a checkpoint every WALL_CHECKPOINT_S of wall
+            // time, so a killed run loses at most that much (a checkpoint changes no state).
+            let wall_due = scene.output.checkpoint_interval.is_none()
+                && last_ck_wall.elapsed().as_secs_f64()
+                    >= opts.checkpoint_wall_s.unwrap_or(WALL_CHECKPOINT_S);
+            if wall_due || t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts)
+            {
+                last_ck_wall = std::time::Instant::now();
                 rs.solver = solver.checkpoint();
                 rs.air = solver.coupling().and_then(|c| c.save_state());
                 rs.wall_time_before += wall_start.elapsed().as_secs_f64();

@@ -415,7 +415,8 @@ pub struct Output {
     /// Times of the snapshot figures.
     #[serde(default)]
     pub snapshots: Vec<Time>,
-    /// Checkpoint interval (simulation time).
+    /// Checkpoint interval (simulation time). Without it a run writes a checkpoint every
+    /// 10 minutes of wall time (`scene::run::WALL_CHECKPOINT_S`) and at its end.
     #[serde(default)]
     pub checkpoint_interval: Option<Time>,
 }

@@ -274,6 +274,7 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         overrides,
         // A variant beyond the limits is a failed row with the estimate in its diagnosis.
         yes: false,
+        checkpoint_wall_s: None,
         quiet: true,
         resume: false,
         stop_at: None,
