@@ -47,6 +47,13 @@ fn lines(t: &str) -> Vec<String> {
     t.lines().map(|l| l.to_string()).collect()
 }
 
+/// Replace the `col`-th word of line `row`.
+fn set_word(l: &mut [String], row: usize, col: usize, value: &str) {
+    let mut w: Vec<&str> = l[row].split_whitespace().collect();
+    w[col] = value;
+    l[row] = w.join(" ");
+}
+
 fn join(l: &[String]) -> String {
     l.join("\n") + "\n"
 }
@@ -197,9 +204,7 @@ fn atom_count_mismatch() {
 #[test]
 fn non_finite_values() {
     let mut l = lines(&text("atoms.dump.gz"));
-    let mut w: Vec<String> = l[20].split_whitespace().map(|s| s.to_string()).collect();
-    w[7] = "-nan".into(); // vx
-    l[20] = w.join(" ");
+    set_word(&mut l, 20, 7, "-nan"); // vx
     let d = run_dir("nan", &[("atoms.dump", join(&l)), ("in.nan", deck())]);
     let e = run(&d);
     assert!(matches!(e, DemError::NonFinite { line: 21, .. }), "{e}");
@@ -209,9 +214,7 @@ fn non_finite_values() {
     );
     // In a time series: named by the title's column name.
     let mut c = lines(&std::fs::read_to_string(fx("cell.txt")).unwrap());
-    let mut w: Vec<String> = c[30].split_whitespace().map(|s| s.to_string()).collect();
-    w[8] = "inf".into();
-    c[30] = w.join(" ");
+    set_word(&mut c, 30, 8, "inf");
     let d = run_dir("inf", &[("cell.txt", join(&c)), ("in.inf", deck())]);
     let e = run(&d);
     assert!(matches!(e, DemError::NonFinite { line: 31, .. }), "{e}");
@@ -278,9 +281,7 @@ fn unidentifiable_columns_are_named() {
 #[test]
 fn impossible_atoms_are_named_by_line() {
     let mut l = lines(&text("atoms.dump.gz"));
-    let mut w: Vec<String> = l[20].split_whitespace().map(|s| s.to_string()).collect();
-    w[4] = "1e300".into(); // x
-    l[20] = w.join(" ");
+    set_word(&mut l, 20, 4, "1e300"); // x
     let d = run_dir("far", &[("atoms.dump", join(&l)), ("in.far", deck())]);
     let e = run(&d).to_string();
     assert!(
@@ -289,9 +290,7 @@ fn impossible_atoms_are_named_by_line() {
     );
     let mut l = lines(&text("atoms.dump.gz"));
     let id = l[9].split_whitespace().next().unwrap().to_string();
-    let mut w: Vec<String> = l[30].split_whitespace().map(|s| s.to_string()).collect();
-    w[0] = id.clone();
-    l[30] = w.join(" ");
+    set_word(&mut l, 30, 0, &id);
     let d = run_dir("dupid", &[("atoms.dump", join(&l)), ("in.dupid", deck())]);
     let e = run(&d).to_string();
     assert!(

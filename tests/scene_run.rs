@@ -304,11 +304,14 @@ fn small_bed_settles_at_its_initial_packing() {
     .unwrap();
     let t_end = f(&s["stages"][0]["end_time_s"]);
     // A snapshot the stages allow but the settled run never reached is said, not dropped.
+    assert!(t_end < 0.45, "the bed settled only at {t_end} s");
     let missed = s["snapshots_missed"].as_array().unwrap();
-    assert_eq!(missed.len(), usize::from(t_end < 0.45), "{missed:?}");
-    if let Some(m) = missed.first() {
-        assert!(m.as_str().unwrap().contains("0.45 s"), "{m}");
-    }
+    assert_eq!(missed.len(), 1, "{missed:?}");
+    assert!(
+        missed[0].as_str().unwrap().contains("0.45 s"),
+        "{}",
+        missed[0]
+    );
     assert!(
         t_end < 0.5 - 1e-9,
         "hit the cap: max speed {}",

@@ -205,13 +205,11 @@ impl MuI {
         }
         // A state equation out of scale (gamma 1e300) passes the checks above: bound the
         // pressure over the fitted range as the Yuu & Umekage check does.
-        let p = self.state.pressure(hi.min(self.rho_cap()));
-        let cap = super::yuu_umekage::MAX_STRESS;
-        if !(p.is_finite() && p <= cap) {
-            return Some(format!(
-                "the state equation gives p = {p:e} Pa at the top of the fitted range \
-                 ({hi} kg/m^3), beyond any granular bulk stress ({cap:e} Pa): a parameter out of scale?"
-            ));
+        if let Some(m) = self
+            .state
+            .check_scale(hi.min(self.rho_cap()), super::yuu_umekage::MAX_STRESS)
+        {
+            return Some(m);
         }
         None
     }

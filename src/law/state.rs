@@ -119,6 +119,18 @@ impl StateEquation {
         (self.gamma * self.shape_derivative(rho)).sqrt()
     }
 
+    /// `Some(reason)` if the pressure at `rho` (the top of a law's fitted range) is not finite
+    /// or exceeds `max` Pa: parameters out of scale (a gamma of 1e300) pass [`Self::check`].
+    pub fn check_scale(&self, rho: f64, max: f64) -> Option<String> {
+        let p = self.pressure(rho);
+        (!(p.is_finite() && p <= max)).then(|| {
+            format!(
+                "the state equation gives P = {p:e} Pa at rho_b = {rho} kg/m^3 inside the fitted \
+                 range, beyond any granular bulk stress ({max:e} Pa): a parameter out of scale?"
+            )
+        })
+    }
+
     /// `Some(reason)` if the parameters are physically impossible.
     pub fn check(&self) -> Option<String> {
         let fin = [self.gamma, self.rho_0, self.rho_max, self.shape];

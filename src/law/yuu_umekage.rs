@@ -943,12 +943,8 @@ impl YuuUmekage {
             Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 0.0, -1.0)) / 2f64.sqrt(),
             Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0) / 2f64.sqrt(),
         ];
-        let p = self.state.pressure(rho);
-        if !(p.is_finite() && p <= MAX_STRESS) {
-            return Some(format!(
-                "the state equation gives P = {p:e} Pa at rho_b = {rho} kg/m^3 inside the fitted \
-                 range, beyond any granular bulk stress ({MAX_STRESS:e} Pa): a parameter out of scale?"
-            ));
+        if let Some(m) = self.state.check_scale(rho, MAX_STRESS) {
+            return Some(m);
         }
         let mut cc = ClampCounts::default();
         for m in &modes {

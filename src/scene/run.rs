@@ -245,17 +245,17 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     }
     let mut particles = Particles::new();
     let mut m0 = None;
+    // A fill thinner than two spacings along an axis is one IP (or one row) standing for the
+    // whole region: its mass and shape are not resolved at all. (A slab's depth may hold a
+    // single layer: it is the quasi-2D direction.)
+    let resolved_axes: &[usize] = if s.domain.dimension == Dimensionality::ThreeD {
+        &[0, 1, 2]
+    } else {
+        &[0, 2]
+    };
     for (name, lo, hi, packing, state) in &fills {
         let lat = lattice_fill([lo.x, lo.y, lo.z], [hi.x, hi.y, hi.z], h0, two_d);
-        // A fill thinner than two spacings along an axis is one IP (or one row) standing
-        // for the whole region: its mass and shape are not resolved at all. (A slab's depth
-        // may hold a single layer: it is the quasi-2D direction.)
-        let axes: &[usize] = if s.domain.dimension == Dimensionality::ThreeD {
-            &[0, 1, 2]
-        } else {
-            &[0, 2]
-        };
-        if let Some(&a) = axes.iter().find(|&&a| lat.counts[a] < 2) {
+        if let Some(&a) = resolved_axes.iter().find(|&&a| lat.counts[a] < 2) {
             let ext = (hi - lo)[a];
             return Err(SceneError::Invalid {
                 path: loaded.path.clone(),
@@ -1250,22 +1250,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         eprintln!("note: {m}");
     }
     // Estimated end for the progress bar: stage caps in order.
-    let t_total = {
-        let mut t = rs.stage_t0;
-        for stg in &scene.stages[rs.stage..] {
-            let mut e = f64::INFINITY;
-            if let Some(d) = stg.duration {
-                e = e.min(t + d.si);
-            }
-            if let Some(te) = stg.t_end {
-                e = e.min(te.si);
-            }
-            if e.is_finite() {
-                t = e;
-            }
-        }
-        t
-    };
+    let t_total = super::validate::stages_end(&scene.stages[rs.stage..], rs.stage_t0).0;
     use std::io::IsTerminal;
     let tty = std::io::stderr().is_terminal();
     // Batch jobs (stderr to a file or pipe): plain lines instead of a bar.

@@ -411,19 +411,33 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
     Ok(())
 }
 
-/// The latest simulation time the stages allow (each stage's `t_end`, or its start plus its
-/// `duration`, whichever comes first), or None when a stage has no cap.
-pub(super) fn latest_end(s: &Scene) -> Option<f64> {
-    let mut latest = Some(0.0f64);
-    for st in &s.stages {
-        latest = match (latest, st.t_end, st.duration) {
-            (Some(t), Some(te), Some(d)) => Some(te.si.min(t + d.si)),
-            (Some(_), Some(te), None) => Some(te.si),
-            (Some(t), None, Some(d)) => Some(t + d.si),
-            _ => None,
-        };
+/// The latest time `stages`, started at `t0`, allow: each stage ends at its `t_end` or at its
+/// start plus its `duration`, whichever comes first; a stage with neither (a settle stage
+/// without a cap) is passed over. Returns that time and whether every stage had a cap.
+pub(super) fn stages_end(stages: &[Stage], t0: f64) -> (f64, bool) {
+    let mut t = t0;
+    let mut capped = true;
+    for st in stages {
+        let mut e = f64::INFINITY;
+        if let Some(d) = st.duration {
+            e = e.min(t + d.si);
+        }
+        if let Some(te) = st.t_end {
+            e = e.min(te.si);
+        }
+        if e.is_finite() {
+            t = e;
+        } else {
+            capped = false;
+        }
     }
-    latest
+    (t, capped)
+}
+
+/// The latest simulation time a scene's stages allow from 0, or None when a stage has no cap.
+pub(super) fn latest_end(s: &Scene) -> Option<f64> {
+    let (t, capped) = stages_end(&s.stages, 0.0);
+    capped.then_some(t)
 }
 
 /// Notes on snapshot times the stages can never reach (times count from the gate's opening,
