@@ -356,3 +356,35 @@ fn an_absurd_atom_count_is_a_truncated_frame() {
         "{msg}"
     );
 }
+
+/// Contacts that carry their own positions and also name their atoms (LIGGGHTS'
+/// `pair/gran/local` with `pos id`): an id absent from the atom frame of the same step, or one
+/// that is not a positive integer, is an error naming the contact dump's line and column.
+#[test]
+fn a_contact_naming_no_atom_is_an_error() {
+    for (bad, says) in [
+        ("999", "atom 999, absent from the atom dump"),
+        ("-1", "atom id -1 is not a positive integer"),
+        ("3.5", "atom id 3.5 is not a positive integer"),
+    ] {
+        let mut l = lines(&text("contacts.dump.gz"));
+        assert!(l[8].starts_with("ITEM: ENTRIES"));
+        set_word(&mut l, 10, 7, bad); // c_pgl[8]: the second atom's id
+        let d = run_dir(
+            "noatom",
+            &[
+                ("contacts.dump", join(&l)),
+                ("atoms.dump", text("atoms.dump.gz")),
+                ("in.noatom", deck()),
+            ],
+        );
+        let e = run(&d).to_string();
+        assert!(
+            e.contains("contacts.dump")
+                && e.contains("line 11")
+                && e.contains("c_pgl[8]")
+                && e.contains(says),
+            "{e}"
+        );
+    }
+}

@@ -807,20 +807,48 @@ fn process_contacts(
     let n = f.n_rows();
     let mut pairs: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::with_capacity(n);
     let mut touching = 0usize;
+    // The atoms this frame's contacts can name (None: no atom frame at this step).
+    let ap = atoms.filter(|a| a.step == f.step);
     for i in 0..n {
         let r = f.row(i);
         let v3 = |c: [usize; 3]| Vector3::new(r[c[0]], r[c[1]], r[c[2]]);
+        // Atom k of the contact (column k), checked: a positive integer id of an atom in the
+        // atom frame at this step.
+        let atom = |k: usize| -> Result<Option<Vector3<f64>>> {
+            let v = r[k];
+            let bad = |what: String| DemError::Format {
+                path: path.to_path_buf(),
+                line: f.header_line + 1 + i as u64,
+                msg: format!("step {}: column {}: {what}", f.step, f.columns[k]),
+            };
+            if !(v >= 1.0 && v.fract() == 0.0 && v < 9.007_199_254_740_992e15) {
+                return Err(bad(format!("atom id {v} is not a positive integer")));
+            }
+            let id = v as u64;
+            match ap {
+                None => Ok(None),
+                Some(ap) => ap.map.get(&id).copied().map(Some).ok_or_else(|| {
+                    bad(format!(
+                        "contact names atom {id}, absent from the atom dump"
+                    ))
+                }),
+            }
+        };
         let force = match cc.force {
             Some(c) => v3(c),
             None => v3(cc.normal.unwrap()) + v3(cc.tangential.unwrap()),
         };
+        if let (Some((a, b)), true) = (cc.ids, cc.branch.is_some() || cc.pos.is_some()) {
+            atom(a)?;
+            atom(b)?;
+        }
         let l = if let Some(c) = cc.branch {
             v3(c)
         } else if let Some((a, b)) = cc.pos {
             min_image(&(v3(a) - v3(b)), &h, &h_inv)
         } else {
             let (a, b) = cc.ids.unwrap();
-            let Some(ap) = atoms.filter(|a| a.step == f.step) else {
+            if ap.is_none() {
                 let msg = format!(
                     "{}: contacts name atoms by ID; frames at steps without an atom dump frame \
                      are not used, e.g. step",
@@ -830,19 +858,13 @@ fn process_contacts(
                     notes.push(format!("{msg} {}", f.step));
                 }
                 return Ok(());
-            };
-            let get = |k: usize| -> Result<Vector3<f64>> {
-                let id = r[k] as u64;
-                ap.map.get(&id).copied().ok_or_else(|| DemError::Format {
-                    path: path.to_path_buf(),
-                    line: f.header_line + 1 + i as u64,
-                    msg: format!(
-                        "step {}: contact names atom {id}, absent from the atom dump",
-                        f.step
-                    ),
-                })
-            };
-            min_image(&(get(a)? - get(b)?), &h, &h_inv)
+            }
+            let (xa, xb) = (atom(a)?, atom(b)?);
+            min_image(
+                &(xa.unwrap_or_default() - xb.unwrap_or_default()),
+                &h,
+                &h_inv,
+            )
         };
         if force.norm_squared() > 0.0 {
             touching += 1;
@@ -939,15 +961,19 @@ fn read_run(
     let mut atom_notes: Vec<String> = Vec::new();
     let mut last_atom_step: Option<u64> = None;
     let mut base_bytes = 0u64;
+    // Contacts that name atoms by id need the atoms' positions (no branch or positions of
+    // their own) or, with a branch, the ids to check against the atom dump.
     let need_ids = |cc: &Option<ContactCols>| {
-        cc.as_ref()
-            .map(|c| c.branch.is_none() && c.pos.is_none())
-            .unwrap_or(false)
+        cc.as_ref().and_then(|c| {
+            c.ids
+                .is_some()
+                .then_some(c.branch.is_none() && c.pos.is_none())
+        })
     };
     let mut handle_atoms = |af: &Frame,
                             acols: &mut Option<AtomCols>,
                             recs: &mut BTreeMap<u64, Record>,
-                            want_ids: bool,
+                            want_ids: Option<bool>,
                             diameters: &mut Vec<f64>|
      -> Result<Option<IdPositions>> {
         let path = src.atoms[0].as_path();
@@ -982,8 +1008,12 @@ fn read_run(
         check_atoms(path, af, ac)?;
         let rec = recs.entry(af.step).or_default();
         process_atoms(af, ac, rho_p_deck, rec);
-        if want_ids {
+        if let Some(positions) = want_ids {
             let Some(idc) = ac.id else {
+                if !positions {
+                    // Ids only to check: an atom dump without ids has nothing to check against.
+                    return Ok(None);
+                }
                 return Err(DemError::MissingColumn {
                     path: path.to_path_buf(),
                     line: af.header_line,
@@ -995,7 +1025,8 @@ fn read_run(
             let h = cell.h();
             let mut map = HashMap::with_capacity(af.n_rows());
             for i in 0..af.n_rows() {
-                let Some(x) = atom_position(af, i, ac, &h, lo) else {
+                let x = atom_position(af, i, ac, &h, lo);
+                let Some(x) = x.or((!positions).then(Vector3::zeros)) else {
                     return Err(DemError::MissingColumn {
                         path: path.to_path_buf(),
                         line: af.header_line,
@@ -1037,7 +1068,7 @@ fn read_run(
                     &af,
                     &mut acols,
                     &mut recs,
-                    want_ids && af.step == cf.step,
+                    want_ids.filter(|_| af.step == cf.step),
                     &mut diameters,
                 )?;
                 if got.is_some() {
@@ -1067,7 +1098,7 @@ fn read_run(
         base_bytes += cr.disk_bytes();
     }
     while a_has {
-        handle_atoms(&af, &mut acols, &mut recs, false, &mut diameters)?;
+        handle_atoms(&af, &mut acols, &mut recs, None, &mut diameters)?;
         a_has = atoms.as_mut().unwrap().next_frame(&mut af)?;
         tick(
             pb,
