@@ -595,3 +595,135 @@ fn a_run_without_an_interval_checkpoints_on_the_wall_clock() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every frame of the series at `h5`: (time, [(dataset, shape, bytes)]) in frame order.
+fn series_frames(h5: &Path) -> Vec<(f64, Vec<(String, Vec<usize>, Vec<f64>)>)> {
+    let f = hdf5::File::open(h5).unwrap();
+    let g = f.group("frames").unwrap();
+    let mut names = g.member_names().unwrap();
+    names.sort();
+    names
+        .iter()
+        .map(|n| {
+            let fr = g.group(n).unwrap();
+            let t: f64 = fr.attr("time").unwrap().read_scalar().unwrap();
+            let mut ds = fr.member_names().unwrap();
+            ds.sort();
+            let data = ds
+                .into_iter()
+                .map(|d| {
+                    let x = fr.dataset(&d).unwrap();
+                    let v: Vec<f64> = if d == "id" {
+                        x.read_raw::<u64>()
+                            .unwrap()
+                            .into_iter()
+                            .map(|i| i as f64)
+                            .collect()
+                    } else {
+                        x.read_raw::<f64>().unwrap()
+                    };
+                    (d, x.shape(), v)
+                })
+                .collect();
+            (t, data)
+        })
+        .collect()
+}
+
+/// The summary with what legitimately differs between two runs of one scene removed: wall
+/// times and what derives from them, the output folder in paths, the segment count.
+fn comparable(mut s: Value, dir: &Path) -> Value {
+    s.as_object_mut().unwrap().remove("particle_steps_per_s");
+    s["provenance"]
+        .as_object_mut()
+        .unwrap()
+        .remove("resumed_segments");
+    fn strip_wall(v: &mut Value) {
+        if let Some(o) = v.as_object_mut() {
+            o.retain(|k, _| !k.starts_with("wall_") && !k.contains("wall_s"));
+            o.values_mut().for_each(strip_wall);
+        }
+    }
+    strip_wall(&mut s);
+    let text = serde_json::to_string(&s)
+        .unwrap()
+        .replace(&dir.display().to_string(), "OUT");
+    serde_json::from_str(&text).unwrap()
+}
+
+/// A run interrupted twice and resumed, the second time from an older checkpoint than the
+/// series has frames for (a run killed after writing frames past its last checkpoint), then
+/// resumed once more after it finished, writes the summary of the uninterrupted run (wall
+/// times aside: stream frames, clamp, rebuild and penetration counters cover the whole run)
+/// and one series holding the uninterrupted run's frames bit for bit: no overlapping or
+/// empty segments. With and without air.
+#[test]
+fn a_resumed_run_writes_the_uninterrupted_summary_and_series() {
+    let cases: [(&str, &[&str], [f64; 2]); 2] = [
+        (
+            "hopper-preview.toml",
+            &[
+                "stages.settle.duration=\"20 ms\"",
+                "stages.discharge.duration=\"0.1 s\"",
+            ],
+            [0.06, 0.09],
+        ),
+        (
+            "hopper-air-preview.toml",
+            &[
+                "stages.settle.duration=\"20 ms\"",
+                "stages.discharge.duration=\"60 ms\"",
+            ],
+            [0.045, 0.07],
+        ),
+    ];
+    for (file, set, stops) in cases {
+        let dir = tmp(&format!("resume-all-{file}"));
+        let sc = root().join("examples").join(file);
+        let a = dir.join("a");
+        let sa = run(&opts(&sc, &a, set)).unwrap();
+        let b = dir.join("b");
+        let mut o = opts(&sc, &b, set);
+        o.stop_at = Some(stops[0]);
+        run(&o).unwrap();
+        let older = std::fs::read(b.join("checkpoint.json")).unwrap();
+        let resume = |stop: Option<f64>| {
+            run(&RunOptions {
+                out: b.clone(),
+                resume: true,
+                stop_at: stop,
+                quiet: true,
+                no_figures: true,
+                ..Default::default()
+            })
+            .unwrap()
+        };
+        resume(Some(stops[1]));
+        // Killed after frames past its checkpoint: the older checkpoint is the last one.
+        std::fs::write(b.join("checkpoint.json"), &older).unwrap();
+        let sb = resume(None);
+        let name = sa["scene"].as_str().unwrap().to_string();
+        let frames_a = series_frames(&a.join(format!("{name}.h5")));
+        assert!(frames_a.len() >= 4, "{file}: {} frames", frames_a.len());
+        assert!(sa["stream"]["frames"].as_u64().unwrap() >= 2, "{file}");
+        assert_eq!(comparable(sa.clone(), &a), comparable(sb, &b), "{file}");
+        let again = resume(None);
+        assert_eq!(comparable(sa.clone(), &a), comparable(again, &b), "{file}");
+        let series: Vec<_> = std::fs::read_dir(&b)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.ends_with(".h5"))
+            .collect();
+        assert_eq!(series, [format!("{name}.h5")], "{file}");
+        assert!(
+            frames_a == series_frames(&b.join(format!("{name}.h5"))),
+            "{file}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(a.join(format!("{name}.xdmf"))).unwrap(),
+            std::fs::read_to_string(b.join(format!("{name}.xdmf"))).unwrap(),
+            "{file}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 
 /// The stream in one horizontal band below the slit.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StreamSlice {
     /// Depth of the band centre below the slit floor, m.
     pub depth: f64,

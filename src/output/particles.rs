@@ -96,6 +96,99 @@ impl SeriesWriter {
         })
     }
 
+    /// Reopen the series at `base.h5` to append to it, keeping its first `keep` frames and
+    /// dropping any later ones (a run resumed from a checkpoint written after frame `keep`
+    /// continues the one series; the frames a run wrote after its last checkpoint, before it
+    /// was killed, are written again). HDF5 does not reclaim the dropped frames' space in the
+    /// file (`h5repack` does).
+    pub fn reopen(base: &Path, keep: usize) -> Result<Self, OutputError> {
+        let h5_path = base.with_extension("h5");
+        let xdmf_path = base.with_extension("xdmf");
+        let e = h5err(&h5_path);
+        let bad = |msg: String| OutputError::Hdf5 {
+            path: h5_path.clone(),
+            msg,
+        };
+        let file = hdf5::File::open_rw(&h5_path).map_err(&e)?;
+        let frames = file
+            .group("frames")
+            .map_err(|err| bad(format!("not a grainsph particle series: {err}")))?;
+        let mut idx: Vec<usize> = Vec::new();
+        for name in frames.member_names().map_err(&e)? {
+            idx.push(
+                name.parse()
+                    .map_err(|_| bad(format!("group frames/{name} is not a frame number")))?,
+            );
+        }
+        idx.sort_unstable();
+        if idx.len() < keep || idx.iter().take(keep).enumerate().any(|(k, &i)| k != i) {
+            return Err(bad(format!(
+                "holds frames {} (of {}); the checkpoint counts {keep} written: not this run's series",
+                match (idx.first(), idx.last()) {
+                    (Some(a), Some(b)) => format!("{a}..={b}"),
+                    _ => "none".into(),
+                },
+                idx.len()
+            )));
+        }
+        for &k in &idx[keep..] {
+            frames.unlink(&format!("{k:06}")).map_err(&e)?;
+        }
+        let mut index = Vec::with_capacity(keep);
+        for k in 0..keep {
+            let g = frames.group(&format!("{k:06}")).map_err(&e)?;
+            let time: f64 = g.attr("time").and_then(|a| a.read_scalar()).map_err(&e)?;
+            let mut fr = FrameIndex {
+                time,
+                n: 0,
+                ids: false,
+                vectors: vec![],
+                scalars: vec![],
+                tensors: vec![],
+            };
+            for name in g.member_names().map_err(&e)? {
+                let shape = g.dataset(&name).map_err(&e)?.shape();
+                match (name.as_str(), shape.as_slice()) {
+                    ("positions", [n, 3]) => fr.n = *n,
+                    ("id", [_]) => fr.ids = true,
+                    (_, [_]) => fr.scalars.push(name),
+                    (_, [_, 3]) => fr.vectors.push(name),
+                    (_, [_, 6]) => fr.tensors.push(name),
+                    _ => {
+                        return Err(bad(format!(
+                            "frames/{k:06}/{name} has shape {shape:?}: not a particle field"
+                        )))
+                    }
+                }
+            }
+            index.push(fr);
+        }
+        drop(frames);
+        drop(e);
+        let w = SeriesWriter {
+            file,
+            h5_path,
+            xdmf_path,
+            index,
+        };
+        w.file.flush().map_err(h5err(&w.h5_path))?;
+        w.write_xdmf()?;
+        Ok(w)
+    }
+
+    /// Frames written so far.
+    pub fn frames(&self) -> usize {
+        self.index.len()
+    }
+
+    /// Close the file, reporting HDF5's close error (dropping the writer closes it too, but
+    /// silently).
+    pub fn finish(self) -> Result<(), OutputError> {
+        let e = h5err(&self.h5_path);
+        self.file.flush().map_err(&e)?;
+        self.file.close().map_err(&e)
+    }
+
     /// Path of the HDF5 file.
     pub fn h5_path(&self) -> &Path {
         &self.h5_path
@@ -240,6 +333,9 @@ impl SeriesWriter {
                 (&fr.scalars, "Scalar", 1),
                 (&fr.tensors, "Tensor6", 6),
             ] {
+                // By name, as a reopened series reads them back.
+                let mut names: Vec<&String> = names.iter().collect();
+                names.sort();
                 for name in names {
                     let _ = writeln!(
                         x,

@@ -731,6 +731,16 @@ struct RunState {
     /// in memory between checkpoints).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     air: Option<Value>,
+    /// Stream widths at the frames after the gate opened, so far.
+    #[serde(default)]
+    stream_frames: Vec<Vec<measure::StreamSlice>>,
+    /// Figures written so far.
+    #[serde(default)]
+    figures: Vec<String>,
+    /// Frames in the particle series at the checkpoint: a resumed run reopens the series,
+    /// drops the frames written after it and appends (None: a new series segment).
+    #[serde(default)]
+    frames_written: Option<usize>,
 }
 
 impl RunState {
@@ -1208,6 +1218,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 particle_steps: 0.0,
                 plate_impulse: (0.0, 0.0),
                 air: None,
+                stream_frames: vec![],
+                figures: vec![],
+                frames_written: Some(0),
             };
             (s, rs)
         }
@@ -1230,17 +1243,39 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
         solver.set_coupling(Box::new(c));
     }
-    let base = if rs.segment == 0 {
-        out.join(&scene.name)
-    } else {
-        out.join(format!("{}-resume{}", scene.name, rs.segment))
-    };
     let provenance = json!({
         "scene": scene_path.display().to_string(), "scene_sha256": scene_sha,
         "overrides": overrides, "law": st.loaded.law_path.display().to_string(),
         "law_sha256": law_sha, "code_version": crate::code_version(),
     });
-    let mut series = SeriesWriter::create(&base, &provenance.to_string())?;
+    // One series per run: a resumed run appends to it from the checkpoint's frame count
+    // (frames written after the checkpoint, by a run killed later, are dropped). A series
+    // that is gone, or a checkpoint that does not count frames, starts a new segment file.
+    let mut base = out.join(&scene.name);
+    let reopened = match rs.frames_written {
+        Some(n) if rs.segment > 0 && base.with_extension("h5").exists() => {
+            Some(SeriesWriter::reopen(&base, n)?)
+        }
+        _ => None,
+    };
+    let mut series = match reopened {
+        Some(s) => s,
+        None => {
+            if rs.segment > 0 {
+                base = out.join(format!("{}-resume{}", scene.name, rs.segment));
+                if !opts.quiet {
+                    eprintln!(
+                        "note: {} is not this run's series to append to: frames from t = {:.6} s go to {}",
+                        out.join(&scene.name).with_extension("h5").display(),
+                        solver.time(),
+                        base.with_extension("h5").display()
+                    );
+                }
+            }
+            rs.frames_written = Some(0);
+            SeriesWriter::create(&base, &provenance.to_string())?
+        }
+    };
     let slit = slit_of(&scene);
     let z_floor = slit.as_ref().map(|s| s.1);
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
@@ -1270,7 +1305,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     };
     let steps0 = solver.steps();
     let mut last_draw = std::time::Instant::now();
-    let mut figures: Vec<String> = vec![];
+    let mut figures: Vec<String> = std::mem::take(&mut rs.figures);
     let mut stopped_early = false;
     let mut interrupted = false;
     let vmax = |s: &Solver<AnyLaw>| {
@@ -1308,8 +1343,6 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let mut pen_before = plate_wall
         .and_then(|k| solver.diagnostics().penetration_impulse.get(k).copied())
         .unwrap_or(0.0);
-    // Stream widths at the frames after the gate opened (this segment of the run).
-    let mut stream_frames: Vec<Vec<measure::StreamSlice>> = vec![];
     'stages: while rs.stage < scene.stages.len() {
         let stg = scene.stages[rs.stage].clone();
         // Set on every entry (also on resume): the solver's settings come from the scene.
@@ -1372,7 +1405,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 if let (Some(sl), Some(_)) = (&slit, rs.t_open) {
                     let p = solver.particles();
                     let half = 0.5 * (sl.3 - sl.2);
-                    stream_frames.push(measure::stream_width(
+                    rs.stream_frames.push(measure::stream_width(
                         &p.x,
                         &p.v,
                         sl.1,
@@ -1419,8 +1452,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 rs.solver = solver.checkpoint();
                 rs.air = solver.coupling().and_then(|c| c.save_state());
                 rs.wall_time_before += wall_start.elapsed().as_secs_f64();
+                rs.figures = figures.clone();
+                rs.frames_written = Some(series.frames());
                 write_json(&ck_path, &rs)?;
                 rs.air = None;
+                rs.figures.clear();
                 rs.wall_time_before -= wall_start.elapsed().as_secs_f64();
                 if let Some(c) = scene.output.checkpoint_interval {
                     while rs.next_checkpoint <= t + 1e-12 {
@@ -1565,6 +1601,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let mut saved = rs.clone();
     saved.air = solver.coupling().and_then(|c| c.save_state());
     saved.wall_time_before = wall;
+    saved.figures = figures.clone();
+    saved.frames_written = Some(series.frames());
+    let series_path = series.h5_path().to_path_buf();
+    series.finish()?;
     write_json(&ck_path, &saved)?;
     if interrupted {
         return Err(RunError::Interrupted {
@@ -1636,7 +1676,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             "max_speed_final_m_per_s": vmax(&solver),
         },
         "outputs": {
-            "series": series.h5_path().display().to_string(),
+            "series": series_path.display().to_string(),
             "xdmf": base.with_extension("xdmf").display().to_string(),
             "checkpoint": ck_path.display().to_string(),
         },
@@ -1676,7 +1716,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         let half = 0.5 * (x_max - x_min);
         summary["stream"] = json!({"time_s": t_end, "band_m": 2.0 * h0, "slices":
             measure::stream_width(&p.x, &p.v, *zf, *xc, half, 2.0 * h0, 0.05, 3),
-            "frames": stream_frames.len(), "mean_over_frames": measure::mean_stream(&stream_frames)});
+            "frames": rs.stream_frames.len(), "mean_over_frames": measure::mean_stream(&rs.stream_frames)});
         let csv_path = out.join("discharge.csv");
         let mut csv = String::from("time_s,discharged_kg\n");
         for (t, m) in &rs.discharge {

@@ -541,6 +541,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
         s.sph.sigma = vec![Matrix3::zeros(); n];
         s.sph.l = vec![Matrix3::zeros(); n];
         s.sph.nn = vec![0; n];
+        let rebuilt = ck.build.is_none();
         match ck.build {
             Some((xb, hb)) => {
                 s.sph.nl.build(&xb, &hb, &s.sph.bounds);
@@ -555,7 +556,13 @@ impl<L: ConstitutiveLaw> Solver<L> {
         s.step = ck.step;
         s.outflow = ck.outflow;
         s.n_out = ck.particles_out;
+        // The counters go on from the checkpoint's (a resumed run reports the whole run),
+        // plus the rebuild made here when the checkpoint carried no lists.
+        let builds = ck.diagnostics.rebuilds + u64::from(rebuilt);
+        s.sph.nl.builds = builds;
+        s.sph.counters = ck.diagnostics.eval.clone();
         s.diag = ck.diagnostics;
+        s.diag.rebuilds = builds;
         Ok(s)
     }
 
