@@ -596,8 +596,11 @@ fn a_run_without_an_interval_checkpoints_on_the_wall_clock() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Every frame of the series at `h5`: (time, [(dataset, shape, bytes)]) in frame order.
-fn series_frames(h5: &Path) -> Vec<(f64, Vec<(String, Vec<usize>, Vec<f64>)>)> {
+/// One frame of a series: its time and (dataset, shape, values) by dataset name.
+type SeriesFrame = (f64, Vec<(String, Vec<usize>, Vec<f64>)>);
+
+/// Every frame of the series at `h5`, in frame order.
+fn series_frames(h5: &Path) -> Vec<SeriesFrame> {
     let f = hdf5::File::open(h5).unwrap();
     let g = f.group("frames").unwrap();
     let mut names = g.member_names().unwrap();
