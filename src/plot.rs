@@ -87,7 +87,11 @@ pub fn line_plot(
     };
     let (x0, x1) = pad(x0, x1);
     let (y0, y1) = pad(y0, y1);
-    let root = BitMapBackend::new(path, (900, 640)).into_drawing_area();
+    // Drawn into a staged file: a failed write leaves the previous figure (the backend has
+    // saved once `present` succeeded, so its drop after the commit writes nothing).
+    let staged = crate::output::atomic::Staged::new(path);
+    let tmp = staged.path().to_path_buf();
+    let root = BitMapBackend::new(&tmp, (900, 640)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 24))
@@ -130,6 +134,7 @@ pub fn line_plot(
         .draw()
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
+    staged.commit().map_err(|e| err(&e))?;
     Ok(())
 }
 
@@ -206,7 +211,11 @@ pub fn snapshot_grid(
     let w = 600u32;
     let hpx = ((w as f64 - 90.0) * aspect + 110.0).clamp(300.0, 2400.0) as u32;
     let top = if title.is_empty() { 0 } else { 40 };
-    let root = BitMapBackend::new(path, (w * nc as u32, hpx * nr as u32 + top)).into_drawing_area();
+    // Drawn into a staged file: a failed write leaves the previous figure (the backend has
+    // saved once `present` succeeded, so its drop after the commit writes nothing).
+    let staged = crate::output::atomic::Staged::new(path);
+    let tmp = staged.path().to_path_buf();
+    let root = BitMapBackend::new(&tmp, (w * nc as u32, hpx * nr as u32 + top)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let body = if title.is_empty() {
         root.clone()
@@ -222,6 +231,7 @@ pub fn snapshot_grid(
         }
     }
     root.present().map_err(|e| err(&e))?;
+    staged.commit().map_err(|e| err(&e))?;
     Ok(())
 }
 

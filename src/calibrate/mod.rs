@@ -1172,9 +1172,11 @@ pub fn run_fit(
     let stem = out.with_extension("");
     let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));
     let js = serde_json::to_string_pretty(&outcome.report).unwrap_or_default();
-    std::fs::write(&rep_path, js + "\n").map_err(|cause| CalibrateError::Io {
-        path: rep_path.clone(),
-        cause,
+    crate::output::atomic::write_file(&rep_path, js + "\n").map_err(|cause| {
+        CalibrateError::Io {
+            path: rep_path.clone(),
+            cause,
+        }
     })?;
     if let Some(m) = outcome.law.check() {
         return Err(CalibrateError::Impossible(

@@ -520,9 +520,11 @@ pub fn run_fit(config_path: &Path, text: &str, out: &Path) -> Result<String, Cal
     let stem = out.with_extension("");
     let rep_path = PathBuf::from(format!("{}.report.json", stem.display()));
     let js = serde_json::to_string_pretty(&report).unwrap_or_default();
-    std::fs::write(&rep_path, js + "\n").map_err(|cause| CalibrateError::Io {
-        path: rep_path.clone(),
-        cause,
+    crate::output::atomic::write_file(&rep_path, js + "\n").map_err(|cause| {
+        CalibrateError::Io {
+            path: rep_path.clone(),
+            cause,
+        }
     })?;
     let prov = Provenance {
         samples: hashes,
@@ -542,9 +544,11 @@ pub fn run_fit(config_path: &Path, text: &str, out: &Path) -> Result<String, Cal
     });
     let lf = MuIFile::from_law(&law, "fitted", Some(summary), prov);
     let text_out = serde_json::to_string_pretty(&lf).unwrap_or_default();
-    std::fs::write(out, text_out + "\n").map_err(|cause| CalibrateError::Io {
-        path: out.to_path_buf(),
-        cause,
+    crate::output::atomic::write_file(out, text_out + "\n").map_err(|cause| {
+        CalibrateError::Io {
+            path: out.to_path_buf(),
+            cause,
+        }
     })?;
     Ok(format!(
         "mu(I) law: mu_s = {:.4}, mu_2 = {:.4}, I0 = {:.4e}; P(rho): gamma = {:.4e} Pa, rho_0 = {:.2}, rho_max = {:.2} kg/m^3; G/p = {:.2}\ntraining q/p: R^2 {:.3}, held-out q/p: R^2 {:.3}\nlaw: {}\nreport: {}",

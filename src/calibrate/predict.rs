@@ -63,7 +63,7 @@ pub fn run_predict(
         o.push('\n');
     }
     let _ = CSV_COLUMNS;
-    std::fs::write(out, o).map_err(io)?;
+    crate::output::atomic::write_file(out, o).map_err(io)?;
     Ok(format!(
         "{} samples -> {}; clamped: strain {}, density {}, rate {} of {} evaluations",
         samples.len(),

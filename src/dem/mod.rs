@@ -160,8 +160,8 @@ pub enum DemError {
         /// What is missing or inconsistent.
         msg: String,
     },
-    /// Writing the samples failed.
-    #[error("{path}: {msg}")]
+    /// Writing the samples failed (`msg` names the file).
+    #[error("writing the samples failed: {msg}")]
     Output {
         /// Output file.
         path: PathBuf,

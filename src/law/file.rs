@@ -448,7 +448,7 @@ impl LawFile {
             field: "<all>".into(),
             msg: e.to_string(),
         })?;
-        std::fs::write(path, text + "\n").map_err(|cause| LawFileError::Io {
+        crate::output::atomic::write_file(path, text + "\n").map_err(|cause| LawFileError::Io {
             path: path.to_path_buf(),
             cause,
         })

@@ -1,6 +1,7 @@
 //! Output files: samples (CSV or HDF5 with provenance), HDF5 + XDMF particle time series for
 //! ParaView, and JSON summaries.
 
+pub mod atomic;
 pub mod particles;
 mod samples;
 

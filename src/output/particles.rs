@@ -354,7 +354,7 @@ impl SeriesWriter {
             x.push_str("</Grid>\n");
         }
         x.push_str("</Grid>\n</Domain>\n</Xdmf>\n");
-        std::fs::write(&self.xdmf_path, x).map_err(|source| OutputError::Io {
+        crate::output::atomic::write_file(&self.xdmf_path, x).map_err(|source| OutputError::Io {
             path: self.xdmf_path.clone(),
             cause: source,
         })

@@ -106,16 +106,16 @@ pub fn format_of(path: &Path) -> Result<Format, OutputError> {
 /// Write samples to `path` (format by extension); `runs` is the provenance for HDF5.
 pub fn write_samples(path: &Path, samples: &[Sample], runs: &[RunMeta]) -> Result<(), OutputError> {
     match format_of(path)? {
-        Format::Csv => {
-            let f = std::fs::File::create(path).map_err(|source| OutputError::Io {
-                path: path.to_path_buf(),
-                cause: source,
-            })?;
-            write_csv(std::io::BufWriter::new(f), samples).map_err(|e| OutputError::Csv {
-                path: path.to_path_buf(),
-                msg: e.to_string(),
+        Format::Csv => super::atomic::write_with(path, |w| {
+            write_csv(w, samples).map_err(|e| match e.into_kind() {
+                csv::ErrorKind::Io(e) => e,
+                k => std::io::Error::other(format!("{k:?}")),
             })
-        }
+        })
+        .map_err(|e| OutputError::Csv {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        }),
         Format::Hdf5 => write_hdf5(path, samples, runs),
     }
 }
@@ -141,10 +141,11 @@ fn str_attr(loc: &hdf5::Location, name: &str, value: &str) -> hdf5::Result<()> {
         .write_scalar(&vstr(value))
 }
 
-/// Write the HDF5 layout described in the module docs (via a temporary file renamed into
-/// place, so a failed write leaves no half file).
+/// Write the HDF5 layout described in the module docs (via a temporary file, closed with its
+/// error checked, synced and renamed into place: a failed write leaves the previous file).
 pub fn write_hdf5(path: &Path, samples: &[Sample], runs: &[RunMeta]) -> Result<(), OutputError> {
-    let tmp = path.with_extension("h5.tmp");
+    let staged = super::atomic::Staged::new(path);
+    let tmp = staged.path().to_path_buf();
     let e = h5err(path);
     {
         let file = hdf5::File::create(&tmp).map_err(&e)?;
@@ -264,8 +265,13 @@ pub fn write_hdf5(path: &Path, samples: &[Sample], runs: &[RunMeta]) -> Result<(
                 .create("source_bytes")
                 .map_err(&e)?;
         }
+        // Every object closed first, so that the file's close does the last write and its
+        // error (a full disk) is the one reported.
+        drop((g, rg));
+        file.flush().map_err(&e)?;
+        file.close().map_err(&e)?;
     }
-    std::fs::rename(&tmp, path).map_err(|source| OutputError::Io {
+    staged.commit().map_err(|source| OutputError::Io {
         path: path.to_path_buf(),
         cause: source,
     })

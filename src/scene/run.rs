@@ -1054,10 +1054,8 @@ fn write_json(path: &Path, v: &impl serde::Serialize) -> Result<(), RunError> {
         path: path.to_path_buf(),
         msg: e.to_string(),
     })?;
-    // Write then rename: an interrupted write never leaves a truncated checkpoint.
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text + "\n").map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    // Whole or not at all: an interrupted write never leaves a truncated checkpoint.
+    crate::output::atomic::write_file(path, text + "\n").map_err(io(path))
 }
 
 /// Run a scene (or resume one) and return the summary that was written to `OUT/summary.json`.
@@ -1722,7 +1720,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         for (t, m) in &rs.discharge {
             csv.push_str(&format!("{t},{m}\n"));
         }
-        std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
+        crate::output::atomic::write_file(&csv_path, csv).map_err(io(&csv_path))?;
         let t0 = rs.t_open.unwrap_or(0.0);
         let hist: Vec<(f64, f64)> = rs
             .discharge
@@ -1911,7 +1909,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         for q in &surf {
             csv.push_str(&format!("{},{}\n", q.x, q.z - a.z));
         }
-        std::fs::write(&csv_path, csv).map_err(io(&csv_path))?;
+        crate::output::atomic::write_file(&csv_path, csv).map_err(io(&csv_path))?;
         let mass_on = pts.len() as f64 * m0;
         let mut h = json!({"profile_csv": csv_path.display().to_string(),
             "surface": "top of the resting IPs: centre + h0/2, above the floor",

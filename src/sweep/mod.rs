@@ -424,11 +424,11 @@ pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
     let orders = metrics::orders(&rows, &opts.vary);
     let keys: Vec<String> = opts.vary.iter().map(|(k, _)| k.clone()).collect();
     let csv = opts.out.join("sweep.csv");
-    std::fs::write(&csv, metrics::csv_table(&rows, &keys)).map_err(io(&csv))?;
+    crate::output::atomic::write_file(&csv, metrics::csv_table(&rows, &keys)).map_err(io(&csv))?;
     let md = opts.out.join("sweep.md");
     let mut md_text = metrics::md_table(&rows, &keys);
     md_text.push_str(&metrics::md_orders(&orders));
-    std::fs::write(&md, &md_text).map_err(io(&md))?;
+    crate::output::atomic::write_file(&md, &md_text).map_err(io(&md))?;
     let mut figures = vec![];
     let pareto = opts.out.join("pareto.png");
     if plots::pareto(&pareto, &rows)? {
@@ -456,7 +456,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
     });
     let js = opts.out.join("sweep.json");
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
-    std::fs::write(&js, text).map_err(io(&js))?;
+    crate::output::atomic::write_file(&js, text).map_err(io(&js))?;
     if !rows.is_empty() && rows.iter().all(|r| r.status != "ok") {
         return Err(SweepError::AllFailed {
             n: rows.len(),

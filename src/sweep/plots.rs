@@ -54,7 +54,11 @@ pub fn loglog(
     // Half a decade of margin, and at least one decade on each axis.
     let (x0, x1) = (x0 / 1.6, (x1 * 1.6).max(x0 * 10.0));
     let (y0, y1) = (y0 / 1.6, (y1 * 1.6).max(y0 * 10.0));
-    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    // Drawn into a staged file: a failed write leaves the previous figure (the backend has
+    // saved once `present` succeeded, so its drop after the commit writes nothing).
+    let staged = crate::output::atomic::Staged::new(path);
+    let tmp = staged.path().to_path_buf();
+    let root = BitMapBackend::new(&tmp, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
@@ -116,6 +120,7 @@ pub fn loglog(
         .draw()
         .map_err(|x| e(&x))?;
     root.present().map_err(|x| e(&x))?;
+    staged.commit().map_err(|x| e(&x))?;
     Ok(true)
 }
 
@@ -287,7 +292,11 @@ pub fn grid(path: &Path, title: &str, cells: &[Cell]) -> Result<(), PlotError> {
     let (cw, ch, left, top) = (150i32, 70i32, 170i32, 60i32);
     let w = (left + cw * ncol as i32 + 20) as u32;
     let h = (top + ch * rows.len() as i32 + 70) as u32;
-    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    // Drawn into a staged file: a failed write leaves the previous figure (the backend has
+    // saved once `present` succeeded, so its drop after the commit writes nothing).
+    let staged = crate::output::atomic::Staged::new(path);
+    let tmp = staged.path().to_path_buf();
+    let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let font = |s: i32| ("sans-serif", s).into_font();
     root.draw(&Text::new(title.to_string(), (10, 15), font(20)))
@@ -327,5 +336,6 @@ pub fn grid(path: &Path, title: &str, cells: &[Cell]) -> Result<(), PlotError> {
             .map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))?;
+    staged.commit().map_err(|x| e(&x))?;
     Ok(())
 }

@@ -362,14 +362,14 @@ pub fn run_cell(
             std::fs::create_dir_all(dir).map_err(io(dir))?;
             let ck = dir.join("failure-checkpoint.json");
             let text = serde_json::to_string(&*checkpoint).unwrap_or_default();
-            std::fs::write(&ck, text).map_err(io(&ck))?;
+            crate::output::atomic::write_file(&ck, text).map_err(io(&ck))?;
             let dj = dir.join("diagnosis.json");
             let text = serde_json::to_string_pretty(&json!({
                 "diagnosis": &*diagnosis, "message": diagnosis.to_string(),
                 "checkpoint": ck.display().to_string(),
             }))
             .unwrap_or_default();
-            std::fs::write(&dj, text).map_err(io(&dj))?;
+            crate::output::atomic::write_file(&dj, text).map_err(io(&dj))?;
             r.outcome = "unstable".into();
             r.quantity = Some(format!("{:?}", diagnosis.quantity));
             r.diagnosis = diagnosis.to_string();
@@ -514,9 +514,9 @@ pub fn stability(opts: &StabilityOptions) -> Result<Value, SweepError> {
     }
     let csv_path = opts.out.join("stability.csv");
     let csv_text = String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default();
-    std::fs::write(&csv_path, csv_text).map_err(io(&csv_path))?;
+    crate::output::atomic::write_file(&csv_path, csv_text).map_err(io(&csv_path))?;
     let md_path = opts.out.join("stability.md");
-    std::fs::write(&md_path, &md).map_err(io(&md_path))?;
+    crate::output::atomic::write_file(&md_path, &md).map_err(io(&md_path))?;
     let png = opts.out.join("stability-map.png");
     let gc: Vec<Cell> = results
         .iter()
@@ -546,7 +546,8 @@ pub fn stability(opts: &StabilityOptions) -> Result<Value, SweepError> {
         "code_version": crate::code_version(),
     });
     let js = opts.out.join("stability.json");
-    std::fs::write(&js, serde_json::to_string_pretty(&v).unwrap_or_default()).map_err(io(&js))?;
+    crate::output::atomic::write_file(&js, serde_json::to_string_pretty(&v).unwrap_or_default())
+        .map_err(io(&js))?;
     Ok(v)
 }
 

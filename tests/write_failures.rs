@@ -1,0 +1,135 @@
+//! A write that fails part way (a full disk) exits non-zero naming the file and leaves the
+//! previous file intact, with no temporary file beside it. The failure is real: the binary
+//! runs under a file-size limit (`ulimit -f`, SIGXFSZ ignored), so the kernel refuses the
+//! write past the limit with EFBIG exactly as it refuses one on a full disk with ENOSPC.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("grainsph-wfail-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Run `grainsph ARGS` with files limited to `kib` KiB; (exit code, stderr).
+fn limited(kib: u32, args: &[&str], cwd: &Path) -> (i32, String) {
+    let cmd = format!("trap '' XFSZ; ulimit -f {kib}; exec \"$0\" \"$@\"");
+    let o = Command::new("bash")
+        .arg("-c")
+        .arg(cmd)
+        .arg(env!("CARGO_BIN_EXE_grainsph"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+/// The folder holds exactly `names` (no temporary file left behind).
+fn holds_only(d: &Path, names: &[&str]) {
+    let mut got: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    got.sort();
+    let mut want: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    want.sort();
+    assert_eq!(got, want, "{}", d.display());
+}
+
+/// Ingest to CSV and to HDF5 (whose failure shows at HDF5's flush and close).
+#[test]
+fn a_failed_ingest_write_keeps_the_previous_samples() {
+    let run = root().join("dem-data/runs/iso");
+    for out in ["samples.csv", "samples.h5"] {
+        let d = tmp(out);
+        std::fs::write(d.join(out), "previous\n").unwrap();
+        let (code, err) = limited(4, &["ingest", run.to_str().unwrap(), "-o", out], &d);
+        assert_ne!(code, 0, "{out}: {err}");
+        assert!(err.contains(out) && err.contains("File too large"), "{err}");
+        assert_eq!(std::fs::read_to_string(d.join(out)).unwrap(), "previous\n");
+        holds_only(&d, &[out]);
+        // Without the limit the same command replaces the file.
+        let (code, err) = limited(1 << 20, &["ingest", run.to_str().unwrap(), "-o", out], &d);
+        assert_eq!(code, 0, "{err}");
+        assert!(std::fs::metadata(d.join(out)).unwrap().len() > 4096);
+        holds_only(&d, &[out]);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+/// A fit whose report cannot be written leaves the previous law file and report.
+#[test]
+fn a_failed_fit_write_keeps_the_previous_law() {
+    let d = tmp("fit");
+    let cfg = root().join("calibration/glass-200um-monotonic.toml");
+    std::fs::write(d.join("law.json"), "previous law\n").unwrap();
+    std::fs::write(d.join("law.report.json"), "previous report\n").unwrap();
+    let (code, err) = limited(4, &["fit", cfg.to_str().unwrap(), "-o", "law.json"], &d);
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains("law.report.json"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("law.json")).unwrap(),
+        "previous law\n"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("law.report.json")).unwrap(),
+        "previous report\n"
+    );
+    holds_only(&d, &["law.json", "law.report.json"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A run whose particle series cannot grow stops with an error naming it, and leaves the
+/// previous summary intact.
+#[test]
+fn a_failed_run_write_is_an_error_naming_the_file() {
+    let d = tmp("run");
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("summary.json"), "previous\n").unwrap();
+    let scene = root().join("examples/hopper-preview.toml");
+    let (code, err) = limited(
+        64,
+        &[
+            "run",
+            scene.to_str().unwrap(),
+            "--no-figures",
+            "--quiet",
+            "--threads",
+            "1",
+            "--set",
+            "stages.settle.duration=\"20 ms\"",
+            "--set",
+            "stages.discharge.duration=\"0.3 s\"",
+            "-o",
+            "out",
+        ],
+        &d,
+    );
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        err.contains("hopper-preview.h5") || err.contains("hopper-preview.xdmf"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("summary.json")).unwrap(),
+        "previous\n"
+    );
+    let stray: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp."))
+        .collect();
+    assert!(stray.is_empty(), "{stray:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
