@@ -5,7 +5,7 @@ BIN := target/release/grainsph
 APT_PKGS := libhdf5-dev pkg-config liggghts lammps
 OUT ?= out
 
-.PHONY: deps build test demo bench dem-data samples fmt clippy calibrate
+.PHONY: deps build test demo bench dem-data samples fmt clippy calibrate fuzz
 
 # Install the system packages the build and the tests need, only when missing.
 deps:
@@ -24,6 +24,18 @@ test: deps
 	$(CARGO) clippy --release --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps
 	$(CARGO) test --release
+
+# Long fuzz run of every parser (README "Reliability"): FUZZ_CASES mutated inputs per parser,
+# a random seed unless PROPTEST_RNG_SEED is set; prints the time per target.
+FUZZ_CASES ?= 3000
+FUZZ_TARGETS = atom_dump local_dump_and_ingest time_series deck samples_csv law_file scene_toml checkpoint
+fuzz: deps
+	$(CARGO) test --release --test fuzz_parsers --no-run
+	@for t in $(FUZZ_TARGETS); do \
+	  s=$$(date +%s%N); \
+	  PROPTEST_CASES=$(FUZZ_CASES) $(CARGO) test -q --release --test fuzz_parsers fuzz_$$t -- --exact || exit 1; \
+	  echo "fuzz_$$t: $(FUZZ_CASES) cases, no crash, $$(( ($$(date +%s%N) - s) / 1000000 )) ms"; \
+	done
 
 # Benchmarks (figures in the README): SPH stepping, DEM ingest speed, calibration time, law cost.
 bench: build

@@ -227,8 +227,11 @@ fn a_corrupt_checkpoint_is_refused_naming_its_field() {
     let good: Value =
         serde_json::from_str(&std::fs::read_to_string(b.join("checkpoint.json")).unwrap()).unwrap();
     type Edit = fn(&mut Value);
-    let cases: [(&str, Edit); 6] = [
+    let cases: [(&str, Edit); 7] = [
         ("stage = 7", |v| v["stage"] = 7.into()),
+        ("beyond any run's simulated time", |v| {
+            v["solver"]["time"] = 1e300.into()
+        }),
         ("d_prev has", |v| {
             v["solver"]["d_prev"].as_array_mut().unwrap().pop();
         }),
@@ -271,6 +274,24 @@ fn a_corrupt_checkpoint_is_refused_naming_its_field() {
             "{want}: {e}"
         );
     }
+    // Far-behind bookkeeping (found by fuzz_checkpoint: a late time with the sample, frame
+    // and checkpoint clocks at 0 used to step them up one interval at a time, for ever at
+    // 1e300): accepted, caught up at once, the run ends.
+    let mut v = good.clone();
+    v["solver"]["time"] = 1e8.into();
+    for k in ["next_sample", "next_output", "next_checkpoint"] {
+        v[k] = 0.0.into();
+    }
+    std::fs::write(b.join("checkpoint.json"), v.to_string()).unwrap();
+    let s = run(&RunOptions {
+        out: b.clone(),
+        resume: true,
+        quiet: true,
+        no_figures: true,
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(f(&s["sim_time_s"]) >= 1e8, "{}", s["sim_time_s"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -406,7 +406,8 @@ impl Deck {
                 }
                 "pair_coeff" => {
                     let key = format!("pair_coeff {} {}", arg(1), arg(2));
-                    d.contact.insert(key, w[3..].join(" "));
+                    d.contact
+                        .insert(key, w.get(3..).unwrap_or_default().join(" "));
                 }
                 "atom_style" if arg(1) == "sphere" => {
                     d.engine.get_or_insert(Engine::Lammps);
@@ -484,5 +485,21 @@ mod tests {
         assert_eq!(c[1].words[5], "${a} $b # not");
         assert_eq!(c[1].words.last().unwrap(), "# a b");
         assert_eq!(template_refs(&c[1].words[5]), vec!["a", "b", "=#", "=not"]);
+    }
+
+    /// Commands cut short (as in a deck being edited) are kept as far as they go, not a
+    /// panic: `pair_coeff` with fewer than its three words (found by tests/fuzz_parsers.rs).
+    #[test]
+    fn short_commands_parse() {
+        let d = Deck::parse(
+            "pair_coeff 1
+pair_coeff
+pair_style
+",
+            Path::new("in.x"),
+        )
+        .unwrap();
+        assert_eq!(d.contact.get("pair_coeff 1 ").map(|s| s.as_str()), Some(""));
+        assert_eq!(d.contact.get("pair_style").map(|s| s.as_str()), Some(""));
     }
 }

@@ -787,6 +787,21 @@ impl RunState {
                 return Err(format!("{k} = {v} must be finite and >= 0"));
             }
         }
+        let sim_times = [
+            ("solver.time", self.solver.time),
+            ("stage_t0", self.stage_t0),
+            ("next_sample", self.next_sample),
+            ("next_output", self.next_output),
+            ("t_open", self.t_open.unwrap_or(0.0)),
+            ("calm_since", self.calm_since.unwrap_or(0.0)),
+        ];
+        for (k, v) in sim_times {
+            if v > MAX_SIM_TIME {
+                return Err(format!(
+                    "{k} = {v} s is beyond any run's simulated time ({MAX_SIM_TIME:e} s)"
+                ));
+            }
+        }
         if !(self.mass_initial.is_finite() && self.mass_initial > 0.0) {
             return Err(format!(
                 "mass_initial = {} must be finite and > 0",
@@ -815,6 +830,29 @@ impl RunState {
             return Err("plate_impulse is not finite".into());
         }
         Ok(())
+    }
+}
+
+/// Simulated times a checkpoint may hold, s: beyond 10^9 s a step of 10^-7 s rounds away
+/// (f64 resolves 2.2e-16 relative), so no run of the solver reaches it.
+const MAX_SIM_TIME: f64 = 1e9;
+
+/// Move `next` along its grid `next + k dt` to the first point after `t` (the bookkeeping of
+/// samples, frames and checkpoints). The same additions as a step-by-step catch-up when
+/// `next` is a few intervals behind; a jump when it is far behind (a resumed state), so the
+/// cost does not grow with the gap.
+fn catch_up(next: &mut f64, t: f64, dt: f64) {
+    let behind = (t + 1e-12 - *next) / dt;
+    if behind > 1e3 {
+        *next += (behind.floor() - 1.0) * dt;
+    }
+    while *next <= t + 1e-12 {
+        let before = *next;
+        *next += dt;
+        if *next == before {
+            // dt below the resolution of `next`: nothing later on this grid is reachable.
+            *next = f64::INFINITY;
+        }
     }
 }
 
@@ -1388,9 +1426,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             if t >= rs.next_sample - 1e-12 {
                 rs.discharge
                     .push((t, discharged_mass(&solver, z_floor, m0)));
-                while rs.next_sample <= t + 1e-12 {
-                    rs.next_sample += sample_dt;
-                }
+                catch_up(&mut rs.next_sample, t, sample_dt);
             }
             if t >= rs.next_output - 1e-12 {
                 frame_fields(
@@ -1414,9 +1450,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                         3,
                     ));
                 }
-                while rs.next_output <= t + 1e-12 {
-                    rs.next_output += scene.output.interval.si;
-                }
+                catch_up(&mut rs.next_output, t, scene.output.interval.si);
             }
             let t_ref = if has_gates { rs.t_open } else { Some(0.0) };
             if let Some(t_ref) = t_ref {
@@ -1457,9 +1491,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 rs.figures.clear();
                 rs.wall_time_before -= wall_start.elapsed().as_secs_f64();
                 if let Some(c) = scene.output.checkpoint_interval {
-                    while rs.next_checkpoint <= t + 1e-12 {
-                        rs.next_checkpoint += c.si;
-                    }
+                    catch_up(&mut rs.next_checkpoint, t, c.si);
                 }
                 if opts.stop_at.is_some_and(|ts| t >= ts) {
                     stopped_early = true;
