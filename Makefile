@@ -7,6 +7,9 @@ OUT ?= out
 
 .PHONY: deps build test demo bench dem-data samples fmt clippy calibrate fuzz
 
+VTK_VERSION = 9.7.2
+VTK_PY = target/vtk-venv/bin/python
+
 # Install the system packages the build and the tests need, only when missing.
 deps:
 	@missing=""; for p in $(APT_PKGS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -15,6 +18,10 @@ deps:
 	  if [ "$$(id -u)" = 0 ]; then SUDO=""; else SUDO=sudo; fi; \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
+	@# VTK's XDMF reader (ParaView's) for tests/xdmf_vtk.rs, from PyPI into a venv under target/.
+	@$(VTK_PY) -c "import vtkmodules.vtkIOXdmf2" 2>/dev/null || { \
+	  echo "installing vtk $(VTK_VERSION) into target/vtk-venv"; \
+	  python3 -m venv target/vtk-venv && target/vtk-venv/bin/pip install -q --disable-pip-version-check vtk==$(VTK_VERSION); }
 
 build: deps
 	$(CARGO) build --release

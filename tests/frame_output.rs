@@ -106,10 +106,11 @@ fn frames_carry_ids_derived_scalars_and_units_without_nan() {
             assert_eq!(unit("stress"), "Pa");
             assert_eq!(unit("pressure"), "Pa");
             for k in 0..n {
+                // xx xy xz yy yz zz
                 let s = &sig[6 * k..6 * k + 6];
-                let pm = (s[0] + s[1] + s[2]) / 3.0;
-                let (a, b, c) = (s[0] - pm, s[1] - pm, s[2] - pm);
-                let j2 = 0.5 * (a * a + b * b + c * c) + s[3] * s[3] + s[4] * s[4] + s[5] * s[5];
+                let pm = (s[0] + s[3] + s[5]) / 3.0;
+                let (a, b, c) = (s[0] - pm, s[3] - pm, s[5] - pm);
+                let j2 = 0.5 * (a * a + b * b + c * c) + s[1] * s[1] + s[2] * s[2] + s[4] * s[4];
                 let qm = (3.0 * j2).sqrt();
                 let tol = 1e-12 * (s.iter().map(|z| z.abs()).fold(0.0, f64::max) + 1.0);
                 assert!((p[k] - pm).abs() <= tol && (q[k] - qm).abs() <= 2.0 * tol);

@@ -3,7 +3,9 @@
 //!
 //! Layout: root attribute `provenance` (JSON: law, scene, code version, parameters); group
 //! `/frames/NNNNNN` per output time with attribute `time` (s) and datasets `positions` (N x 3, m),
-//! `velocities` (N x 3, m/s), scalar fields (N) and symmetric tensors (N x 6, order xx yy zz xy yz zx);
+//! `velocities` (N x 3, m/s), scalar fields (N) and symmetric tensors (N x 6, the upper
+//! triangle row by row: xx xy xz yy yz zz, the order in which VTK's XDMF reader, and so
+//! ParaView, expands an XDMF `Tensor6`; each tensor dataset says so in a `components` attribute);
 //! `id` (N, unsigned) names each row's IP, so a row follows its IP across frames (rows are
 //! re-sorted between frames). Every dataset carries a `units` attribute (the frame's `time` in
 //! s). N may change between frames (outflow removes particles).
@@ -13,6 +15,9 @@ use hdf5::types::VarLenUnicode;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
+
+/// Column order of the symmetric tensors in a series (XDMF `Tensor6`, as VTK expands it).
+pub const TENSOR6_COMPONENTS: &str = "xx xy xz yy yz zz";
 
 /// One output frame; all slices have one entry per particle.
 pub struct Frame<'a> {
@@ -24,7 +29,7 @@ pub struct Frame<'a> {
     pub vectors: Vec<(&'a str, &'a [[f64; 3]])>,
     /// Scalar fields (name, values), e.g. density, h, mass.
     pub scalars: Vec<(&'a str, &'a [f64])>,
-    /// Symmetric tensors (name, xx yy zz xy yz zx), e.g. stress, strain.
+    /// Symmetric tensors (name, xx xy xz yy yz zz: XDMF `Tensor6` order), e.g. stress, strain.
     pub tensors: Vec<(&'a str, &'a [[f64; 6]])>,
     /// IP ids, one per row (empty: no `id` dataset).
     pub ids: &'a [u64],
@@ -274,6 +279,8 @@ impl SeriesWriter {
         }
         for (name, v) in &f.tensors {
             put(name, 6, v.as_flattened())?;
+            let ds = g.dataset(name).map_err(&e)?;
+            text_attr(&ds, "components", TENSOR6_COMPONENTS, &self.h5_path)?;
         }
         if !f.ids.is_empty() {
             let ds = g.new_dataset::<u64>().shape([n]).create("id").map_err(&e)?;

@@ -865,14 +865,15 @@ fn frame_fields<L: ConstitutiveLaw>(
     let p = s.particles();
     let n = p.len();
     let want = |f: &str| fields.iter().any(|x| x == f);
+    // The upper triangle row by row: the XDMF `Tensor6` order VTK (ParaView) expands.
     let t6 = |m: &Matrix3<f64>| {
         [
             m[(0, 0)],
-            m[(1, 1)],
-            m[(2, 2)],
             m[(0, 1)],
+            m[(0, 2)],
+            m[(1, 1)],
             m[(1, 2)],
-            m[(2, 0)],
+            m[(2, 2)],
         ]
     };
     // The stress array is from the last evaluation: before the first one (the initial frame)

@@ -36,7 +36,10 @@ impl Grid {
         }
         let mut cell = cell;
         loop {
-            let n = [0, 1, 2].map(|a| (((hi[a] - lo[a]) / cell).floor() as usize) + 1);
+            // Saturating: a span beyond usize cells (a particle at 1e300 m) must widen the
+            // cells, not wrap the count to 0.
+            let n =
+                [0, 1, 2].map(|a| (((hi[a] - lo[a]) / cell).floor() as usize).saturating_add(1));
             // A stray particle far away must not blow up memory: widen cells instead.
             if n[0].saturating_mul(n[1]).saturating_mul(n[2]) <= max_cells.max(64) {
                 return Grid {
@@ -411,6 +414,23 @@ mod tests {
         for v in [0u64, 1, 2, 3, 0x15_5555, 0x1f_ffff, 123_456, 0x10_0000] {
             let naive = (0..21).fold(0u64, |m, k| m | (((v >> k) & 1) << (3 * k)));
             assert_eq!(super::spread3(v), naive, "v = {v:#x}");
+        }
+    }
+
+    /// A particle 1e300 m away (found by the checkpoint fuzz target) gives a grid of at most
+    /// the allowed cells, every point inside it, not a count wrapped to zero.
+    #[test]
+    fn a_far_particle_widens_the_grid() {
+        use nalgebra::Vector3;
+        let pts = [
+            Vector3::zeros(),
+            Vector3::new(1e300, 0.0, 0.0),
+            Vector3::new(1e-3, 2e-3, 0.0),
+        ];
+        let g = super::Grid::over(&pts, 1e-3, 1000);
+        assert!(g.cells() >= 1 && g.cells() <= 1000, "{} cells", g.cells());
+        for p in &pts {
+            assert!(g.index(g.coords(p)) < g.cells());
         }
     }
 }
