@@ -73,9 +73,17 @@ enum Cmd {
         /// Let every variant draw its figures.
         #[arg(long)]
         variant_figures: bool,
-        /// Reuse variants whose summary.json matches (re-tabulate without re-running).
+        /// Reuse variants whose summary.json matches (re-tabulate without re-running; also
+        /// assembles the table after a job array of `--only` runs).
         #[arg(long)]
         reuse: bool,
+        /// Print each variant's index, name and exact `grainsph run` command; run nothing.
+        #[arg(long)]
+        list: bool,
+        /// Run only variant K (0-based, as `--list` numbers them), e.g.
+        /// `--only $SLURM_ARRAY_TASK_ID` in a job array; no tables.
+        #[arg(long, value_name = "K")]
+        only: Option<usize>,
     },
     /// Stability map over extreme settings on a small 2D block (table and PNG grid).
     Stability {
@@ -307,12 +315,14 @@ fn main() {
             quiet,
             variant_figures,
             reuse,
+            list,
+            only,
         } => vary
             .iter()
             .map(|v| grainsph::sweep::parse_vary(v))
             .collect::<Result<Vec<_>, _>>()
             .and_then(|vary| {
-                grainsph::sweep::sweep(&grainsph::sweep::SweepOptions {
+                let o = grainsph::sweep::SweepOptions {
                     scene,
                     law,
                     vary,
@@ -322,9 +332,16 @@ fn main() {
                     quiet,
                     variant_figures,
                     reuse,
-                })
+                    only,
+                };
+                if list {
+                    for (i, name, cmd) in grainsph::sweep::commands(&o) {
+                        println!("{i}\t{name}\t{cmd}");
+                    }
+                    return Ok(());
+                }
+                grainsph::sweep::sweep(&o).map(|s| println!("{}", grainsph::sweep::report(&s)))
             })
-            .map(|s| println!("{}", grainsph::sweep::report(&s)))
             .map_err(Into::into),
         Cmd::Stability {
             scene,

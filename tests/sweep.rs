@@ -259,3 +259,92 @@ fn presets_apply_below_the_explicit_keys() {
     let e = load(&block, &["solver.preset=preview"]).unwrap_err();
     assert!(e.to_string().contains("solver.preset"), "{e}");
 }
+
+/// A sweep split for a cluster job array: `--list` prints each variant's exact `grainsph run`
+/// command; running half of them by those commands and the other half with `--only K`, then
+/// `--reuse`, gives the table of a sweep run in one go (same statuses, steps, discharge
+/// curves), without running any variant again (each summary.json is left as it was,
+/// the unstable ones included).
+#[test]
+fn a_job_array_of_listed_commands_assembles_the_same_table() {
+    use std::process::Command;
+    let dir = tmp("array");
+    let sc = slit_scene(&dir);
+    let vary = [
+        "solver.courant=0.3,0.15",
+        "domain.gravity=[0.0, 0.0, -9.81],[0.0, 0.0, -1.0e6]",
+    ];
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_grainsph"));
+    let out = dir.join("array");
+    let sweep_cmd = |extra: &[&str]| {
+        let mut c = Command::new(&bin);
+        c.arg("sweep").arg(&sc).arg("-o").arg(&out).arg("--quiet");
+        for v in vary {
+            c.args(["--vary", v]);
+        }
+        c.args(extra);
+        c.output().unwrap()
+    };
+    let listed = sweep_cmd(&["--list"]);
+    assert!(listed.status.success());
+    let lines: Vec<Vec<String>> = String::from_utf8(listed.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| l.split('\t').map(|s| s.to_string()).collect())
+        .collect();
+    assert_eq!(lines.len(), 4);
+    assert!(!out.join(&lines[0][1]).exists(), "--list runs nothing");
+    let path = format!(
+        "{}:{}",
+        bin.parent().unwrap().display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(l[0], k.to_string());
+        if k % 2 == 0 {
+            // The printed command, as a job script would run it.
+            Command::new("bash")
+                .args(["-c", &l[2]])
+                .env("PATH", &path)
+                .status()
+                .unwrap();
+        } else {
+            sweep_cmd(&["--only", &l[0]]);
+        }
+        assert!(out.join(&l[1]).join("summary.json").is_file(), "{l:?}");
+    }
+    let stamp = |name: &str| {
+        std::fs::metadata(out.join(name).join("summary.json"))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
+    let before: Vec<_> = lines.iter().map(|l| stamp(&l[1])).collect();
+    let bad = sweep_cmd(&["--only", "4"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("numbered 0 to 3"));
+    let assembled = sweep_cmd(&["--reuse"]);
+    assert!(
+        assembled.status.success(),
+        "{}",
+        String::from_utf8_lossy(&assembled.stderr)
+    );
+    let after: Vec<_> = lines.iter().map(|l| stamp(&l[1])).collect();
+    assert_eq!(before, after, "--reuse ran a variant again");
+    let a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let b = sweep(&opts(sc, dir.join("direct"), &vary, 1)).unwrap();
+    let rows = |s: &serde_json::Value| s["rows"].as_array().unwrap().clone();
+    let (ra, rb) = (rows(&a), rows(&b));
+    assert_eq!(ra.len(), 4);
+    for (x, y) in ra.iter().zip(&rb) {
+        assert_eq!(x["status"], y["status"]);
+        assert_eq!(x["metrics"]["steps"], y["metrics"]["steps"]);
+        assert_eq!(
+            x["metrics"]["discharge_curve"],
+            y["metrics"]["discharge_curve"]
+        );
+    }
+    assert_eq!(a["finest"], b["finest"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

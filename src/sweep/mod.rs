@@ -54,6 +54,14 @@ pub enum SweepError {
         /// The first variant's name and diagnosis.
         first: String,
     },
+    /// `--only K` names no variant.
+    #[error("--only {k}: the sweep has {n} variants, numbered 0 to {} (--list shows them)", n.saturating_sub(1))]
+    Only {
+        /// The index asked for.
+        k: usize,
+        /// Number of variants.
+        n: usize,
+    },
     /// The stability study's base scene could not be set up.
     #[error("stability base scene {path}: {msg}")]
     Stability {
@@ -92,8 +100,36 @@ pub struct SweepOptions {
     /// Let each variant draw its own figures (snapshots, discharge, ...).
     pub variant_figures: bool,
     /// Reuse a variant's existing `summary.json` when its overrides match (re-tabulate
-    /// without re-running).
+    /// without re-running; a variant that stopped unstable is reused as its failed row).
     pub reuse: bool,
+    /// Run only the variant of this index (0-based, as [`commands`] lists them) into its
+    /// folder, without tables: one task of a cluster job array; `reuse` then assembles.
+    pub only: Option<usize>,
+}
+
+/// Each variant's index, name and the exact `grainsph run` command that runs it into its
+/// folder (what [`sweep`] runs, so a job array of these commands followed by a sweep with
+/// `reuse` gives the same table).
+pub fn commands(opts: &SweepOptions) -> Vec<(usize, String, String)> {
+    let q = |p: &Path| shell_words::quote(&p.display().to_string()).into_owned();
+    variants(&opts.vary, &opts.set)
+        .into_iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let mut c = format!("grainsph run {}", q(&opts.scene));
+            if let Some(l) = &opts.law {
+                c.push_str(&format!(" --law {}", q(l)));
+            }
+            for o in &v.overrides {
+                c.push_str(&format!(" --set {}", shell_words::quote(o)));
+            }
+            c.push_str(&format!(" -o {} --quiet", q(&opts.out.join(&v.name))));
+            if !opts.variant_figures {
+                c.push_str(" --no-figures");
+            }
+            (i, v.name, c)
+        })
+        .collect()
 }
 
 /// Parse `KEY=V1,V2,...`: values split at commas outside brackets and quotes. The value
@@ -265,6 +301,19 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
                 row.metrics = Some(Metrics::from_summary(&s, &dir));
                 return row;
             }
+            if same {
+                if let Some(f) = s.get("failure") {
+                    // The solver is deterministic: a re-run would stop at the same step.
+                    row.status = "unstable".into();
+                    row.diagnosis = format!(
+                        "{}: {}",
+                        f["diagnosis"]["quantity"].as_str().unwrap_or("?"),
+                        f["message"].as_str().unwrap_or("")
+                    );
+                    row.failure_checkpoint = f["checkpoint"].as_str().map(|c| c.to_string());
+                    return row;
+                }
+            }
         }
     }
     let ro = RunOptions {
@@ -366,6 +415,12 @@ pub fn finest(rows: &[Row]) -> Option<usize> {
 pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
     std::fs::create_dir_all(&opts.out).map_err(io(&opts.out))?;
     let vs = variants(&opts.vary, &opts.set);
+    if let Some(k) = opts.only {
+        let v = vs.get(k).ok_or(SweepError::Only { k, n: vs.len() })?;
+        let row = run_variant(opts, v, rayon::current_num_threads().max(1));
+        let dir = opts.out.join(&v.name).display().to_string();
+        return Ok(json!({"only": k, "row": row, "dir": dir}));
+    }
     let jobs = opts.jobs.clamp(1, vs.len().max(1));
     let threads_total = rayon::current_num_threads().max(1);
     let threads = (threads_total / jobs).max(1);
@@ -469,6 +524,19 @@ pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
 
 /// A short report of a sweep (what `grainsph sweep` prints): the markdown table.
 pub fn report(s: &Value) -> String {
+    if let Some(k) = s.get("only") {
+        let r = &s["row"];
+        return format!(
+            "variant {k} ({}): {}{}\nsummary in {}",
+            r["variant"]["name"].as_str().unwrap_or(""),
+            r["status"].as_str().unwrap_or(""),
+            match r["diagnosis"].as_str() {
+                Some(d) if !d.is_empty() => format!(" ({d})"),
+                _ => String::new(),
+            },
+            s["dir"].as_str().unwrap_or("")
+        );
+    }
     let md = s["tables"]["md"].as_str().unwrap_or("");
     let mut r = std::fs::read_to_string(md).unwrap_or_default();
     r.push_str(&format!(
