@@ -239,9 +239,8 @@ fn an_unconverged_fit_is_an_error_naming_max_iters() {
 }
 
 /// One sample with S_xx = 1e12 Pa (a unit slip) among a thousand sane ones drags the fit to
-/// a law of 1e13 Pa stresses. `grainsph fit` used to write it as "fitted" (RMSE 5e9 Pa, no
-/// warning); now the law fails the stress bound every law file must meet, so no law file is
-/// written and the error names the bound and the report.
+/// a law of 1e13 Pa stresses (RMSE 5e9 Pa). That law fails the stress bound every law file
+/// must meet, so no law file is written and the error names the bound and the report.
 #[test]
 fn an_absurd_sample_gives_no_law_file() {
     let mut s = samples();

@@ -299,8 +299,8 @@ fn impossible_atoms_are_named_by_line() {
     );
 }
 
-/// A dump with only two of the three velocity columns (a dropped `vz` used to leave out the
-/// kinetic stress silently), and a two-byte file with the gzip magic (used to be skipped as
+/// A dump with only two of the three velocity columns (a dropped `vz` would leave out the
+/// kinetic stress silently), and a two-byte file with the gzip magic (not skipped as
 /// "binary"): each an error naming the file.
 #[test]
 fn a_partial_vector_and_a_corrupt_gzip_are_errors() {
@@ -341,8 +341,8 @@ fn a_partial_vector_and_a_corrupt_gzip_are_errors() {
     );
 }
 
-/// `NUMBER OF ATOMS 99999999999999` used to abort ingest allocating 1.3e16 bytes: the rows
-/// are read as they come, and the frame ends truncated, naming the file and the line.
+/// `NUMBER OF ATOMS 99999999999999` (1.3e16 bytes if allocated up front): the rows are read
+/// as they come, and the frame ends truncated, naming the file and the line.
 #[test]
 fn an_absurd_atom_count_is_a_truncated_frame() {
     let mut l = lines(&text("atoms.dump.gz"));

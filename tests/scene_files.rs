@@ -239,7 +239,7 @@ fn hostile_names_and_times_are_rejected_naming_the_key() {
 }
 
 /// A pour whose exit lies outside the domain, and a negative snapshot time, are refused naming
-/// the key (the pour used to run with no IPs and exit 0). A snapshot beyond the stages is not
+/// the key (rather than a run with no IPs that exits 0). A snapshot beyond the stages is not
 /// an error (a shortened run is a common quick look): the run notes it and its summary lists
 /// it (`scene_run.rs`).
 #[test]

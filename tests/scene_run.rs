@@ -274,9 +274,9 @@ fn a_corrupt_checkpoint_is_refused_naming_its_field() {
             "{want}: {e}"
         );
     }
-    // Far-behind bookkeeping (found by fuzz_checkpoint: a late time with the sample, frame
-    // and checkpoint clocks at 0 used to step them up one interval at a time, for ever at
-    // 1e300): accepted, caught up at once, the run ends.
+    // Far-behind bookkeeping (a fuzz_checkpoint case): a late time with the sample, frame and
+    // checkpoint clocks at 0 is accepted, caught up at once (not one interval at a time), and
+    // the run ends.
     let mut v = good.clone();
     v["solver"]["time"] = 1e8.into();
     for k in ["next_sample", "next_output", "next_checkpoint"] {
@@ -513,8 +513,8 @@ fn a_geostatic_fill_starts_at_rest_carrying_its_weight() {
 }
 
 /// A fill thinner than two IP spacings along an axis (h0 = 150 mm on a 100 mm x 40 mm block)
-/// is refused before any work, naming the scene file and the source; it used to become one
-/// IP of the whole block's mass.
+/// is refused before any work, naming the scene file and the source (not one IP of the
+/// whole block's mass).
 #[test]
 fn a_fill_under_two_spacings_is_refused_naming_the_source() {
     let dir = tmp("tinyfill");
@@ -533,7 +533,7 @@ fn a_fill_under_two_spacings_is_refused_naming_the_source() {
 }
 
 /// The cost is estimated from the checked scene before anything is allocated: a resolution
-/// no machine holds is refused outright (it used to panic with "capacity overflow" or abort
+/// no machine holds is refused outright (not a "capacity overflow" panic or an abort
 /// allocating 1e12 bytes), a step count beyond the limit (a fixed step of 1e-15 s: 3e14 steps)
 /// needs `--yes` and leaves no OUTDIR without it, and with it the run starts; every summary
 /// carries the estimate.

@@ -188,7 +188,7 @@ fn a_small_sweep_tabulates_fails_gracefully_and_does_not_depend_on_jobs() {
 }
 
 /// A sweep whose every variant fails (both under 1e6 m/s^2 gravity) is an error naming the
-/// count and the first diagnosis, with the tables still written (it used to exit 0).
+/// count and the first diagnosis, with the tables still written (not an exit status of 0).
 #[test]
 fn a_sweep_where_every_variant_fails_is_an_error() {
     let dir = tmp("allfail");

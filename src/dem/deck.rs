@@ -488,7 +488,7 @@ mod tests {
     }
 
     /// Commands cut short (as in a deck being edited) are kept as far as they go, not a
-    /// panic: `pair_coeff` with fewer than its three words (found by tests/fuzz_parsers.rs).
+    /// panic: `pair_coeff` with fewer than its three words (a tests/fuzz_parsers.rs case).
     #[test]
     fn short_commands_parse() {
         let d = Deck::parse(

@@ -417,7 +417,7 @@ mod tests {
         }
     }
 
-    /// A particle 1e300 m away (found by the checkpoint fuzz target) gives a grid of at most
+    /// A particle 1e300 m away (a fuzz_checkpoint case) gives a grid of at most
     /// the allowed cells, every point inside it, not a count wrapped to zero.
     #[test]
     fn a_far_particle_widens_the_grid() {

@@ -87,7 +87,7 @@ pub struct Settings {
     /// Courant number on the state equation's sound speed s(rho) alone: the acoustic limit
     /// of this scheme (continuity density, cubic spline, leapfrog). A bed of a law whose
     /// stiffness is its state equation is quiet at 0.15, grows at 0.2 and rings at cm/s at
-    /// 0.25 (docs/sph.md "Time step"); a law whose wave speed bounds stiffer strain terms
+    /// 0.25 (docs/sph.md "Time integration"); a law whose wave speed bounds stiffer strain terms
     /// (the Yuu-Umekage law) is governed by `courant` instead.
     pub acoustic_courant: f64,
     /// Factor of the acceleration limit dt <= f sqrt(h_min / max|a|) (Monaghan).
