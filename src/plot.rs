@@ -45,6 +45,9 @@ pub struct Series<'a> {
     pub points: &'a [(f64, f64)],
     /// Draw as points (true) or a line (false).
     pub markers: bool,
+    /// Palette index of the colour (None: the series' position): DEM markers and the fitted
+    /// line of one stress component share a colour.
+    pub colour: Option<usize>,
 }
 
 /// A simple x-y figure with several series, axis labels and a legend.
@@ -54,6 +57,19 @@ pub fn line_plot(
     xlabel: &str,
     ylabel: &str,
     series: &[Series],
+) -> Result<(), PlotError> {
+    line_plot_with(path, title, xlabel, ylabel, series, false)
+}
+
+/// [`line_plot`], with equal scales on both axes when `equal_aspect` (a profile in x-z: a
+/// slope of 30 degrees looks like one).
+pub fn line_plot_with(
+    path: &std::path::Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    equal_aspect: bool,
 ) -> Result<(), PlotError> {
     use plotters::prelude::*;
     ensure_font();
@@ -85,8 +101,20 @@ pub fn line_plot(
         };
         (a - d, b + d)
     };
-    let (x0, x1) = pad(x0, x1);
-    let (y0, y1) = pad(y0, y1);
+    let (mut x0, mut x1) = pad(x0, x1);
+    let (mut y0, mut y1) = pad(y0, y1);
+    if equal_aspect {
+        // The plotting area of the 900 x 640 figure below (margins, label areas, caption).
+        let (wpx, hpx) = (900.0 - 2.0 * 14.0 - 80.0, 640.0 - 2.0 * 14.0 - 48.0 - 30.0);
+        let (sx, sy) = ((x1 - x0) / wpx, (y1 - y0) / hpx);
+        if sx > sy {
+            let c = 0.5 * (y0 + y1);
+            (y0, y1) = (c - 0.5 * sx * hpx, c + 0.5 * sx * hpx);
+        } else {
+            let c = 0.5 * (x0 + x1);
+            (x0, x1) = (c - 0.5 * sy * wpx, c + 0.5 * sy * wpx);
+        }
+    }
     // Drawn into a staged file: a failed write leaves the previous figure (the backend has
     // saved once `present` succeeded, so its drop after the commit writes nothing).
     let staged = crate::output::atomic::Staged::new(path);
@@ -108,7 +136,7 @@ pub fn line_plot(
         .draw()
         .map_err(|e| err(&e))?;
     for (k, s) in series.iter().enumerate() {
-        let color = Palette99::pick(k).to_rgba();
+        let color = Palette99::pick(s.colour.unwrap_or(k)).to_rgba();
         if s.markers {
             chart
                 .draw_series(s.points.iter().map(|&p| Circle::new(p, 3, color.filled())))
@@ -313,6 +341,7 @@ mod tests {
                 label: "sin",
                 points: &pts,
                 markers: false,
+                colour: None,
             }],
         )
         .unwrap();

@@ -352,7 +352,7 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
     }
     let comp_label: Vec<String> = VOIGT_NAMES.iter().map(|n| format!("S_{n}")).collect();
     for (run, idx) in &runs {
-        let mut series_pts: Vec<(String, Vec<(f64, f64)>, bool)> = Vec::new();
+        let mut series_pts: Vec<(String, Vec<(f64, f64)>, bool, usize)> = Vec::new();
         let smax = idx
             .iter()
             .map(|&i| samples[i].s.abs().max())
@@ -369,22 +369,26 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
             }
             let mut dem = Vec::new();
             let mut fit = Vec::new();
+            // Against the run's time: loading, unloading and reversal runs go back and forth
+            // in strain, but forward in time.
             for &i in idx {
-                let x = law.strain_norm(&o.e_ref[i].unwrap_or_default());
+                let x = samples[i].time;
                 dem.push((x, samples[i].s[(*a, *b)] / 1e3));
                 if let Some(p) = pred[i] {
                     fit.push((x, p[(*a, *b)] / 1e3));
                 }
             }
-            series_pts.push((format!("DEM {}", comp_label[c]), dem, true));
-            series_pts.push((format!("fit {}", comp_label[c]), fit, false));
+            series_pts.push((format!("DEM {}", comp_label[c]), dem, true, c));
+            series_pts.push((format!("fit {}", comp_label[c]), fit, false, c));
         }
         let series: Vec<Series> = series_pts
             .iter()
-            .map(|(l, p, m)| Series {
+            // One colour per component: DEM as markers, the fitted law as a line.
+            .map(|(l, p, m, c)| Series {
                 label: l,
                 points: p,
                 markers: *m,
+                colour: Some(*c),
             })
             .collect();
         let held = idx.first().map(|&i| o.held_out[i]).unwrap_or(false);
@@ -394,7 +398,7 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
                 "{run}{}: DEM vs fitted stress",
                 if held { " (held out)" } else { "" }
             ),
-            "|E| (from last crossing of rho_0)",
+            "DEM time, s",
             "stress, kPa (compression positive)",
             &series,
         )?;
@@ -444,11 +448,13 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
                     label: "normal (signed by trace)",
                     points: &n,
                     markers: true,
+                    colour: None,
                 },
                 Series {
                     label: "shear",
                     points: &s,
                     markers: true,
+                    colour: None,
                 },
             ],
         )?;
@@ -501,16 +507,19 @@ pub fn plots(o: &FitOutcome, samples: &[Sample], dir: &Path) -> Result<usize, Pl
                     label: "fit",
                     points: &mid,
                     markers: false,
+                    colour: None,
                 },
                 Series {
                     label: "lower 95 %",
                     points: &lo,
                     markers: false,
+                    colour: None,
                 },
                 Series {
                     label: "upper 95 %",
                     points: &hi,
                     markers: false,
+                    colour: None,
                 },
             ],
         )?;

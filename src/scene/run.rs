@@ -1860,6 +1860,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                         .map(|&(t, m)| (t, m - m_at_open))
                         .collect::<Vec<_>>(),
                     markers: false,
+                    colour: None,
                 }],
             )?;
             figures.push(f.display().to_string());
@@ -1891,11 +1892,13 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     label: "hopper surface",
                     points: &sh,
                     markers: true,
+                    colour: None,
                 },
                 Series {
                     label: "bin surface",
                     points: &sb,
                     markers: true,
+                    colour: None,
                 },
             ];
             for (l, pts) in &lines {
@@ -1903,14 +1906,16 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     label: l,
                     points: pts,
                     markers: false,
+                    colour: None,
                 });
             }
-            plot::line_plot(
+            plot::line_plot_with(
                 &f,
                 "free surface and repose lines",
                 "x [mm]",
                 "z [mm]",
                 &series_v,
+                true,
             )?;
             figures.push(f.display().to_string());
         }
@@ -1980,7 +1985,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                         format!("left {:.1}±{:.1}°", l.angle_deg, l.stderr_deg),
                         format!("right {:.1}±{:.1}°", r.angle_deg, r.stderr_deg),
                     );
-                    plot::line_plot(
+                    plot::line_plot_with(
                         &f,
                         &format!("heap on {gname}: surface and flank fits"),
                         "x [mm]",
@@ -1990,18 +1995,22 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                                 label: "surface",
                                 points: &sp,
                                 markers: true,
+                                colour: None,
                             },
                             Series {
                                 label: &tl,
                                 points: &ll,
                                 markers: false,
+                                colour: None,
                             },
                             Series {
                                 label: &tr,
                                 points: &lr,
                                 markers: false,
+                                colour: None,
                             },
                         ],
+                        true,
                     )?;
                     figures.push(f.display().to_string());
                 }
@@ -2104,21 +2113,25 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                                 label: "SPH",
                                 points: &pts,
                                 markers: true,
+                                colour: None,
                             },
                             Series {
                                 label: &mean_label,
                                 points: &mean,
                                 markers: false,
+                                colour: None,
                             },
                             Series {
                                 label: "cone, vertical columns: 1 - r/R",
                                 points: &column,
                                 markers: false,
+                                colour: None,
                             },
                             Series {
                                 label: "cone area mean rho_ba g H / 3",
                                 points: &third,
                                 markers: false,
+                                colour: None,
                             },
                         ],
                     )?;
