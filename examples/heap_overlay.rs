@@ -50,6 +50,7 @@ fn main() {
             label: l,
             points: p,
             markers: !l.starts_with("DEM"),
+            colour: None,
         })
         .collect();
     if let Err(e) = line_plot(
