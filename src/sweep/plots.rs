@@ -71,6 +71,9 @@ pub fn loglog(
         .configure_mesh()
         .x_desc(xlabel)
         .y_desc(ylabel)
+        // Few enough ticks that their labels do not run into each other on a log axis.
+        .x_labels(6)
+        .y_labels(6)
         .x_label_formatter(&|v| format!("{v:.1e}"))
         .y_label_formatter(&|v| format!("{v:.1e}"))
         .label_style(("sans-serif", 15))
@@ -104,13 +107,56 @@ pub fn loglog(
                 .label(s.label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
         }
-        chart
-            .draw_series(
-                pts.iter()
-                    .filter(|p| !p.2.is_empty())
-                    .map(|p| Text::new(p.2.clone(), (p.0, p.1), ("sans-serif", 11).into_font())),
-            )
-            .map_err(|x| e(&x))?;
+    }
+    // Point labels placed so that none overlaps another label or a marker, nor leaves the
+    // plotting area (greedy, in point order; the least-overlapping spot when none is free).
+    let font = ("sans-serif", 11).into_font();
+    let area = chart.plotting_area().get_pixel_range();
+    let marks: Vec<(i32, i32)> = all
+        .iter()
+        .map(|p| chart.backend_coord(&(p.0, p.1)))
+        .collect();
+    let mut boxes: Vec<[i32; 4]> = marks
+        .iter()
+        .map(|&(x, y)| [x - 5, y - 5, x + 5, y + 5])
+        .collect();
+    let overlap = |a: &[i32; 4], b: &[i32; 4]| {
+        ((a[2].min(b[2]) - a[0].max(b[0])).max(0) * (a[3].min(b[3]) - a[1].max(b[1])).max(0)) as i64
+    };
+    for s in series {
+        for p in s.points.iter().filter(pos).filter(|p| !p.2.is_empty()) {
+            let (px, py) = chart.backend_coord(&(p.0, p.1));
+            let (w, h) = root
+                .estimate_text_size(&p.2, &TextStyle::from(font.clone()))
+                .map(|(w, h)| (w as i32, h as i32))
+                .unwrap_or((6 * p.2.len() as i32, 12));
+            let spots = [
+                (px + 7, py - h / 2),
+                (px - 7 - w, py - h / 2),
+                (px - w / 2, py - 7 - h),
+                (px - w / 2, py + 7),
+                (px + 7, py - 7 - h),
+                (px + 7, py + 7),
+                (px - 7 - w, py - 7 - h),
+                (px - 7 - w, py + 7),
+            ];
+            let cost = |&(x, y): &(i32, i32)| -> i64 {
+                let b = [x, y, x + w, y + h];
+                let outside = (b[0] < area.0.start
+                    || b[2] > area.0.end
+                    || b[1] < area.1.start
+                    || b[3] > area.1.end) as i64;
+                outside * 1_000_000 + boxes.iter().map(|o| overlap(&b, o)).sum::<i64>()
+            };
+            let best = spots
+                .iter()
+                .min_by_key(|sp| cost(sp))
+                .copied()
+                .unwrap_or((px, py));
+            boxes.push([best.0, best.1, best.0 + w, best.1 + h]);
+            root.draw(&Text::new(p.2.clone(), best, font.clone()))
+                .map_err(|x| e(&x))?;
+        }
     }
     chart
         .configure_series_labels()
@@ -148,12 +194,15 @@ pub fn pareto(path: &Path, rows: &[Row]) -> Result<bool, PlotError> {
             } else {
                 m.particle_steps
             };
-            Some((
-                cost,
-                r.errors.primary?,
-                r.variant.name.clone(),
-                integrator(r),
-            ))
+            // The integrator is the colour: the label names the other values.
+            let label = r
+                .variant
+                .name
+                .split('_')
+                .filter(|seg| !seg.starts_with("integrator-"))
+                .collect::<Vec<_>>()
+                .join(" ");
+            Some((cost, r.errors.primary?, label, integrator(r)))
         })
         .collect();
     let name = rows
