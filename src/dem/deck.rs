@@ -6,6 +6,7 @@
 //! `jump` and `include` are not followed (a deck using them is still read, its unread parts
 //! just give no meanings).
 
+use super::vars::Vars;
 use super::{DemError, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -91,7 +92,9 @@ pub struct Deck {
     pub path: PathBuf,
     /// All commands, in order.
     pub commands: Vec<Command>,
-    /// `variable NAME equal|string EXPR` (last definition wins, as in the engine).
+    /// `variable NAME equal|string|internal|index EXPR`, as the engine holds them at the end of
+    /// the deck: `equal`/`string`/`internal` redefined in order, `index` keeping its first
+    /// definition (or the `-var` override). `$` references in the definition are substituted.
     pub variables: BTreeMap<String, String>,
     /// Computes by ID.
     pub computes: BTreeMap<String, Compute>,
@@ -122,8 +125,19 @@ pub struct Deck {
 }
 
 /// Split deck text into commands: `&` continues a line, `#` starts a comment outside quotes,
-/// quotes ("..", '..', """..""") group words.
+/// quotes ("..", '..', """..""") group words. Variables are not substituted.
 pub fn split_commands(text: &str) -> Vec<Command> {
+    split_raw(text)
+        .into_iter()
+        .filter_map(|(line, raw)| {
+            let words = tokenize(&raw);
+            (!words.is_empty()).then_some(Command { line, words })
+        })
+        .collect()
+}
+
+/// Commands as text (continuations joined, comments removed) with their first line.
+fn split_raw(text: &str) -> Vec<(u64, String)> {
     let mut out = Vec::new();
     let mut pending = String::new();
     let mut start_line = 0u64;
@@ -153,12 +167,8 @@ pub fn split_commands(text: &str) -> Vec<Command> {
             pending.push('\n');
             continue;
         }
-        let words = tokenize(&pending);
-        if !words.is_empty() {
-            out.push(Command {
-                line: start_line,
-                words,
-            });
+        if !pending.trim().is_empty() {
+            out.push((start_line, std::mem::take(&mut pending)));
         }
         pending.clear();
     }
@@ -250,22 +260,60 @@ impl Deck {
 
     /// Interpret deck text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Deck> {
-        let commands = split_commands(text);
+        Deck::parse_with(text, path, &BTreeMap::new())
+    }
+
+    /// Interpret deck text run with `-var NAME VALUE` overrides (they win over the deck's
+    /// `index` definitions, as in the engine). Variables are substituted in every command
+    /// before it is read; a number that needs a variable the deck cannot give (undefined, or a
+    /// formula of run-time values) is an error naming the variable.
+    pub fn parse_with(
+        text: &str,
+        path: &Path,
+        overrides: &BTreeMap<String, String>,
+    ) -> Result<Deck> {
+        let mut commands = Vec::new();
+        let mut vars = Vars::with_overrides(overrides);
         let mut d = Deck {
             path: path.to_path_buf(),
             ..Default::default()
         };
+        for (k, v) in overrides {
+            d.variables.insert(k.clone(), v.clone());
+        }
         let bad = |line: u64, msg: String| DemError::Deck {
             path: path.to_path_buf(),
             line,
             msg,
         };
-        for c in &commands {
+        for (line, raw) in split_raw(text) {
+            let (subst, failed) = vars.substitute(&raw);
+            let words = tokenize(&subst);
+            if words.is_empty() {
+                continue;
+            }
+            let c = Command { line, words };
+            // A number: None when the word is not one, an error when it is a variable
+            // reference that could not be substituted (the reason names the variable).
+            let number = |word: &str, what: &str| -> Result<Option<f64>> {
+                if let Some(v) = num(word) {
+                    return Ok(Some(v));
+                }
+                if let Some((_, why)) = failed.iter().find(|(r, _)| word.contains(r.as_str())) {
+                    return Err(bad(line, format!("{what} '{word}': {why}")));
+                }
+                Ok(None)
+            };
             let w = &c.words;
             let arg = |k: usize| w.get(k).map(|s| s.as_str()).unwrap_or("");
             match arg(0) {
-                "variable" if w.len() >= 4 && matches!(arg(2), "equal" | "string") => {
-                    d.variables.insert(w[1].clone(), w[3..].join(" "));
+                "variable" => {
+                    if arg(2) == "delete" {
+                        d.variables.remove(arg(1));
+                    }
+                    if let Some((name, text)) = vars.define(w) {
+                        d.variables.insert(name, text);
+                    }
                 }
                 "compute" => {
                     if w.len() < 4 {
@@ -360,13 +408,13 @@ impl Deck {
                             while k < w.len() {
                                 match arg(k) {
                                     "density" if arg(k + 1) == "constant" => {
-                                        if let Some(v) = num(arg(k + 2)) {
+                                        if let Some(v) = number(arg(k + 2), "density")? {
                                             d.densities.push(v);
                                         }
                                         k += 3;
                                     }
                                     "radius" if arg(k + 1) == "constant" => {
-                                        if let Some(v) = num(arg(k + 2)) {
+                                        if let Some(v) = number(arg(k + 2), "radius")? {
                                             d.diameters.push(2.0 * v);
                                         }
                                         k += 3;
@@ -393,7 +441,7 @@ impl Deck {
                 "write_restart" if w.len() >= 2 => d.write_restarts.push(w[1].clone()),
                 "restart" if w.len() >= 3 => d.write_restarts.extend(w[2..].iter().cloned()),
                 "timestep" if w.len() >= 2 => {
-                    d.timestep = Some(num(arg(1)).ok_or_else(|| {
+                    d.timestep = Some(number(arg(1), "timestep")?.ok_or_else(|| {
                         bad(c.line, format!("timestep '{}' is not a number", arg(1)))
                     })?)
                 }
@@ -418,12 +466,12 @@ impl Deck {
                     while k + 1 < w.len() {
                         match arg(k) {
                             "density" => {
-                                if let Some(v) = num(arg(k + 1)) {
+                                if let Some(v) = number(arg(k + 1), "density")? {
                                     d.densities.push(v);
                                 }
                             }
                             "diameter" => {
-                                if let Some(v) = num(arg(k + 1)) {
+                                if let Some(v) = number(arg(k + 1), "diameter")? {
                                     d.diameters.push(v);
                                 }
                             }
@@ -434,6 +482,7 @@ impl Deck {
                 }
                 _ => {}
             }
+            commands.push(c);
         }
         d.commands = commands;
         Ok(d)
@@ -456,15 +505,172 @@ impl Deck {
             .or_else(|| fix_id.and_then(|id| self.ave_times.iter().find(|a| a.id == id)))
     }
 
-    /// The dump writing `file` (the name may have had `.gz` added after the run).
+    /// The dump writing `file` (the name may have had `.gz` or `.zst` added after the run).
     pub fn dump_for(&self, file: &Path) -> Option<&DumpCmd> {
         let name = file.file_name()?.to_str()?;
-        let plain = name.strip_suffix(".gz").unwrap_or(name);
+        let strip = |n: &'_ str| -> String {
+            n.strip_suffix(".gz")
+                .or_else(|| n.strip_suffix(".zst"))
+                .unwrap_or(n)
+                .to_string()
+        };
+        let plain = strip(name);
         self.dumps.iter().find(|dc| {
             let b = base(&dc.file);
-            b == name || b == plain || b.strip_suffix(".gz") == Some(plain)
+            b == name || strip(b) == plain
         })
     }
+
+    /// Names of the files this deck writes: `fix print` and `fix ave/time` files and dumps.
+    pub fn output_files(&self) -> Vec<String> {
+        let mut v: Vec<String> = Vec::new();
+        v.extend(
+            self.prints
+                .iter()
+                .filter_map(|p| p.file.as_deref().map(base))
+                .map(String::from),
+        );
+        v.extend(
+            self.ave_times
+                .iter()
+                .filter_map(|a| a.file.as_deref().map(base))
+                .map(String::from),
+        );
+        v.extend(self.dumps.iter().map(|d| base(&d.file).to_string()));
+        v
+    }
+
+    /// Read an engine log (`log.liggghts`, `log.lammps`, plain or compressed) as the record
+    /// of the commands that ran, with the text of the deck that ran when it is known; see
+    /// [`Deck::parse_log`].
+    pub fn read_log(path: &Path, deck: Option<&Path>) -> Result<Deck> {
+        let deck_text = match deck {
+            Some(d) => Some(super::text::read_text(d)?),
+            None => None,
+        };
+        Deck::parse_log(&super::text::read_text(path)?, path, deck_text.as_deref())
+    }
+
+    /// Interpret an engine log as the deck that ran. The engines echo each command, and after
+    /// it, one line per variable substituted (the last being the command as run, with
+    /// `-var` overrides applied); only that last line of each such chain is read. The value
+    /// an echo chain shows for an `index` variable is taken as its override, so the
+    /// `variables` map holds what ran. Output lines in between are read like commands and,
+    /// not being commands ingest interprets, give nothing; the line after a `print` command
+    /// (its output, free text) is skipped. `deck` (the input script's text) tells indented
+    /// commands from indented engine output.
+    pub fn parse_log(text: &str, path: &Path, deck: Option<&str>) -> Result<Deck> {
+        let (cleaned, overrides) = log_commands(text, deck);
+        Deck::parse_with(&cleaned, path, &overrides)
+    }
+
+    /// True when the deck has the commands of a run (a log written with `echo none` has
+    /// none of them).
+    pub fn has_run_commands(&self) -> bool {
+        self.commands.iter().any(|c| {
+            matches!(
+                c.words[0].as_str(),
+                "units" | "atom_style" | "read_restart" | "create_box" | "read_data"
+            )
+        })
+    }
+}
+
+/// The first unquoted `$` reference in `line`: (start, end, variable name or None for `$(..)`).
+fn first_ref(line: &str) -> Option<(usize, usize, Option<String>)> {
+    let b = line.as_bytes();
+    let mut q: Option<u8> = None;
+    let mut i = 0;
+    while i < b.len() {
+        match (q, b[i]) {
+            (None, b'"') | (None, b'\'') => q = Some(b[i]),
+            (Some(o), c) if c == o => q = None,
+            (None, b'$') if i + 1 < b.len() => {
+                return match b[i + 1] {
+                    b'{' => {
+                        let end = line[i..].find('}')? + i;
+                        Some((i, end + 1, Some(line[i + 2..end].to_string())))
+                    }
+                    b'(' => Some((i, i + 2, None)),
+                    _ => {
+                        let c = line[i + 1..].chars().next()?;
+                        Some((i, i + 1 + c.len_utf8(), Some(c.to_string())))
+                    }
+                };
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    None
+}
+
+/// The log text with substitution chains reduced to their last line, `print` output and
+/// other engine output blanked (line numbers kept), and the values echo chains show for
+/// `index` variables. Engine output is indented ("  read_restart CPU = ..."), echoed commands
+/// are not, unless the deck indents them: an indented line counts as a command only when it
+/// is a line of `deck` (or continues the substitution chain of one).
+fn log_commands(text: &str, deck: Option<&str>) -> (String, BTreeMap<String, String>) {
+    let lines: Vec<&str> = text.lines().collect();
+    let deck_lines: std::collections::HashSet<&str> = deck
+        .map(|d| d.lines().map(str::trim).filter(|l| !l.is_empty()).collect())
+        .unwrap_or_default();
+    let first_word = |l: &str| l.split_ascii_whitespace().next().unwrap_or("").to_string();
+    let mut keep = vec![false; lines.len()];
+    let mut chained = vec![false; lines.len() + 1];
+    let mut skip_output = vec![false; lines.len() + 1];
+    let mut seen: BTreeMap<String, String> = BTreeMap::new();
+    let mut index_vars: Vec<String> = Vec::new();
+    for (i, l) in lines.iter().enumerate() {
+        let indented = l.starts_with(|c: char| c.is_whitespace());
+        let is_cmd = !skip_output[i]
+            && (chained[i] || !indented || deck_lines.contains(l.trim()))
+            && !l.trim().is_empty();
+        if !is_cmd {
+            continue;
+        }
+        keep[i] = true;
+        let w: Vec<&str> = l.split_ascii_whitespace().collect();
+        if w.len() >= 3
+            && w[0] == "variable"
+            && matches!(w[2], "index" | "loop" | "world" | "universe" | "uloop")
+        {
+            index_vars.push(w[1].to_string());
+        }
+        let next = lines.get(i + 1).copied().unwrap_or("");
+        let chain = first_ref(l).filter(|_| first_word(next) == w[0]);
+        let Some((p, q, name)) = chain else {
+            if w[0] == "print" {
+                skip_output[i + 1] = true;
+            }
+            continue;
+        };
+        keep[i] = false;
+        chained[i + 1] = true;
+        // One substitution per echo line: what replaced the reference is the value.
+        let (head, tail) = (&l[..p], &l[q..]);
+        if let Some(name) = name {
+            if next.len() >= head.len() + tail.len()
+                && next.starts_with(head)
+                && next.ends_with(tail)
+            {
+                let value = &next[head.len()..next.len() - tail.len()];
+                seen.entry(name).or_insert_with(|| value.to_string());
+            }
+        }
+    }
+    let overrides = seen
+        .into_iter()
+        .filter(|(k, _)| index_vars.contains(k))
+        .collect();
+    let mut out = String::with_capacity(text.len());
+    for (l, k) in lines.iter().zip(&keep) {
+        if *k {
+            out.push_str(l);
+        }
+        out.push('\n');
+    }
+    (out, overrides)
 }
 
 /// File name part of a deck path argument.

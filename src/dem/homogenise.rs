@@ -890,15 +890,27 @@ fn engine_of(src: &RunSources, deck: Option<&Deck>) -> Option<String> {
     })
 }
 
+/// The commands of a run: its engine log when the log echoes them (the record of what ran,
+/// with `-var` overrides applied), else its input deck.
+pub fn load_deck(src: &RunSources) -> Result<Option<Deck>> {
+    if let Some(log) = &src.log {
+        let d = Deck::read_log(log, src.deck.as_deref())?;
+        if d.has_run_commands() {
+            return Ok(Some(d));
+        }
+    }
+    match &src.deck {
+        Some(p) => Ok(Some(Deck::read(p)?)),
+        None => Ok(None),
+    }
+}
+
 fn read_run(
     src: RunSources,
     opts: &IngestOptions,
     pb: Option<(&indicatif::ProgressBar, u64)>,
 ) -> Result<RunData> {
-    let deck = match &src.deck {
-        Some(p) => Some(Deck::read(p)?),
-        None => None,
-    };
+    let deck = load_deck(&src)?;
     let mut notes: Vec<String> = Vec::new();
     for (p, why) in &src.ignored {
         notes.push(format!("{}: not used ({why})", p.display()));

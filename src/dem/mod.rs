@@ -18,6 +18,7 @@ pub mod meaning;
 pub mod stress;
 pub mod text;
 pub mod timeseries;
+pub mod vars;
 
 use std::path::PathBuf;
 

@@ -1,4 +1,4 @@
-//! Line-oriented reading of plain or gzip text with line numbers and a byte counter.
+//! Line-oriented reading of plain, gzip or zstd text with line numbers and a byte counter.
 
 use super::{DemError, Result};
 use std::fs::File;
@@ -21,15 +21,36 @@ impl<R: Read> Read for Counting<R> {
     }
 }
 
-/// True when the file starts with the gzip magic bytes.
-pub fn is_gzip(path: &Path) -> Result<bool> {
+/// How a file is stored, told from its first bytes (not its name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compression {
+    /// Plain text (or anything that is neither of the others).
+    Plain,
+    /// gzip (magic 1F 8B), e.g. `dump custom/gz` or a gzipped file.
+    Gzip,
+    /// zstd (magic 28 B5 2F FD), e.g. LAMMPS `dump custom/zstd`.
+    Zstd,
+}
+
+impl Compression {
+    fn name(self) -> &'static str {
+        match self {
+            Compression::Plain => "plain",
+            Compression::Gzip => "gzip",
+            Compression::Zstd => "zstd",
+        }
+    }
+}
+
+/// The compression of a file, from its magic bytes.
+pub fn compression(path: &Path) -> Result<Compression> {
     let mut f = File::open(path).map_err(|source| DemError::Io {
         path: path.to_path_buf(),
         cause: source,
     })?;
-    let mut magic = [0u8; 2];
+    let mut magic = [0u8; 4];
     let mut got = 0;
-    while got < 2 {
+    while got < 4 {
         match f.read(&mut magic[got..]) {
             Ok(0) => break,
             Ok(n) => got += n,
@@ -41,7 +62,62 @@ pub fn is_gzip(path: &Path) -> Result<bool> {
             }
         }
     }
-    Ok(got == 2 && magic == [0x1f, 0x8b])
+    Ok(if got >= 2 && magic[..2] == [0x1f, 0x8b] {
+        Compression::Gzip
+    } else if got == 4 && magic == [0x28, 0xb5, 0x2f, 0xfd] {
+        Compression::Zstd
+    } else {
+        Compression::Plain
+    })
+}
+
+/// True when the file starts with the gzip magic bytes.
+pub fn is_gzip(path: &Path) -> Result<bool> {
+    Ok(compression(path)? == Compression::Gzip)
+}
+
+/// A decompressing reader over `inner` (a zstd stream that cannot even start is an error
+/// naming the file).
+fn decoder<R: Read + Send + 'static>(
+    inner: R,
+    c: Compression,
+    path: &Path,
+) -> Result<Box<dyn Read + Send>> {
+    Ok(match c {
+        Compression::Plain => Box::new(inner),
+        Compression::Gzip => Box::new(flate2::read::MultiGzDecoder::new(BufReader::with_capacity(
+            1 << 16,
+            inner,
+        ))),
+        Compression::Zstd => {
+            Box::new(
+                zstd::stream::read::Decoder::new(inner).map_err(|e| DemError::Format {
+                    path: path.to_path_buf(),
+                    line: 1,
+                    msg: format!("corrupt zstd stream: {e}"),
+                })?,
+            )
+        }
+    })
+}
+
+/// The whole text of a (possibly compressed) file; a stream that does not decompress is an
+/// error naming the file.
+pub fn read_text(path: &Path) -> Result<String> {
+    let c = compression(path)?;
+    let f = File::open(path).map_err(|source| DemError::Io {
+        path: path.to_path_buf(),
+        cause: source,
+    })?;
+    let mut raw = Vec::new();
+    decoder(f, c, path)?
+        .read_to_end(&mut raw)
+        .map_err(|e| DemError::Format {
+            path: path.to_path_buf(),
+            line: 1,
+            msg: format!("corrupt {} stream: {e}", c.name()),
+        })?;
+    Ok(String::from_utf8_lossy(&raw).into_owned())
 }
 
 /// A buffered line reader over a plain or gzip file (detected from content, not the name).
@@ -54,9 +130,9 @@ pub struct LineReader {
 }
 
 impl LineReader {
-    /// Open a file; gzip is detected by its magic bytes.
+    /// Open a file; gzip and zstd are detected by their magic bytes.
     pub fn open(path: &Path) -> Result<Self> {
-        let gz = is_gzip(path)?;
+        let comp = compression(path)?;
         let f = File::open(path).map_err(|source| DemError::Io {
             path: path.to_path_buf(),
             cause: source,
@@ -66,13 +142,12 @@ impl LineReader {
             inner: f,
             count: bytes.clone(),
         };
-        let inner: Box<dyn BufRead + Send> = if gz {
-            Box::new(BufReader::with_capacity(
+        let inner: Box<dyn BufRead + Send> = match comp {
+            Compression::Plain => Box::new(BufReader::with_capacity(1 << 16, counted)),
+            c => Box::new(BufReader::with_capacity(
                 1 << 16,
-                flate2::read::MultiGzDecoder::new(BufReader::with_capacity(1 << 16, counted)),
-            ))
-        } else {
-            Box::new(BufReader::with_capacity(1 << 16, counted))
+                decoder(counted, c, path)?,
+            )),
         };
         Ok(LineReader {
             inner,
@@ -173,27 +248,21 @@ pub fn parse_step(raw: &str, path: &Path, line: u64) -> Result<u64> {
 /// The first `n` lines of a text file (gunzipped when needed), or None when the start of the
 /// file is not text (binary restart files, images).
 pub fn head_lines(path: &Path, n: usize) -> Result<Option<Vec<String>>> {
-    let gz = is_gzip(path)?;
+    let comp = compression(path)?;
     let f = File::open(path).map_err(|source| DemError::Io {
         path: path.to_path_buf(),
         cause: source,
     })?;
     let mut raw = Vec::with_capacity(8192);
-    let res = if gz {
-        flate2::read::MultiGzDecoder::new(f)
-            .take(8192)
-            .read_to_end(&mut raw)
-    } else {
-        f.take(8192).read_to_end(&mut raw)
-    };
+    let res = decoder(f, comp, path)?.take(8192).read_to_end(&mut raw);
     if let Err(e) = res {
-        // A file that starts with the gzip magic but does not inflate is a damaged dump, not
-        // a binary restart: say so rather than skip it.
-        if gz {
+        // A file that starts with a compression magic but does not decompress is a damaged
+        // dump, not a binary restart: say so rather than skip it.
+        if comp != Compression::Plain {
             return Err(DemError::Format {
                 path: path.to_path_buf(),
                 line: 1,
-                msg: format!("corrupt gzip stream: {e}"),
+                msg: format!("corrupt {} stream: {e}", comp.name()),
             });
         }
         return Ok(None);
