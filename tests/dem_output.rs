@@ -21,6 +21,8 @@ fn hdf5_holds_the_csv_columns_and_provenance() {
         reference: vec![],
         reference_density: None,
         map: vec![],
+        particle_density: None,
+        grain_diameters: vec![],
         quiet: true,
     };
     let summary = run_ingest(&args("s.csv")).unwrap();

@@ -242,3 +242,123 @@ fn zstd_dumps_read_like_plain_ones() {
         "{err}"
     );
 }
+
+/// Split `multi/` into one folder per deck, as a user running each in its own folder would.
+fn separate_folders(tag: &str) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for (name, files) in [
+        (
+            "comp",
+            &["in.comp", "log.comp", "comp.txt", "atoms.dump.zst"][..],
+        ),
+        ("shear1", &["in.shear1", "log.shear1", "shear1.txt"][..]),
+        ("shear2", &["in.shear2", "log.shear2", "shear2.txt"][..]),
+    ] {
+        let d = tmp(&format!("{tag}/{name}"));
+        copy("multi", files, &d);
+        out.push(d);
+    }
+    out
+}
+
+/// A folder with a compression deck and two shear decks branching from its restart, each
+/// with its own log and `fix print` file: one run per deck, named after it, the shears
+/// continuing the compression, and the samples those of the same runs in separate folders
+/// (bit for bit, names included).
+#[test]
+fn several_runs_in_one_folder_are_split_by_deck_and_chained() {
+    let o = IngestOptions::default();
+    let (s, reports) = ingest(discover(&[fx("multi")]).unwrap(), &o).unwrap();
+    let names: Vec<(&str, Option<&str>)> = reports
+        .iter()
+        .map(|r| (r.name.as_str(), r.continues.as_deref()))
+        .collect();
+    assert_eq!(
+        names,
+        [
+            ("comp", None),
+            ("shear1", Some("comp")),
+            ("shear2", Some("comp"))
+        ]
+    );
+    for r in &reports {
+        assert!(
+            r.sources
+                .log
+                .as_ref()
+                .unwrap()
+                .ends_with(format!("log.{}", r.name)),
+            "{:?}",
+            r.sources.log
+        );
+    }
+    for name in ["shear1", "shear2"] {
+        let steps: std::collections::BTreeSet<u64> =
+            grainsph::dem::timeseries::read(&fx(&format!("multi/{name}.txt")))
+                .unwrap()
+                .rows
+                .iter()
+                .map(|r| r.1[0] as u64)
+                .collect();
+        let got: Vec<u64> = s.iter().filter(|x| x.run == name).map(|x| x.step).collect();
+        assert_eq!(got, steps.into_iter().collect::<Vec<_>>());
+    }
+    let sep = run(&separate_folders("sep"), &o);
+    assert_eq!(s, sep);
+}
+
+/// A continuation given without the run it continues: the error names the options; with
+/// them, the samples are those of the chained ingest in everything that does not depend on
+/// the strain reference or the time origin (rho_b, S bit for bit; phi to 1e-12; D and the
+/// inertial number to 1e-9 relative: D is differenced on times shifted by the parent's
+/// duration).
+#[test]
+fn a_continuation_without_its_parent_takes_density_and_sizes_from_options() {
+    let dirs = separate_folders("alone");
+    let alone = vec![dirs[1].clone()];
+    let err = ingest(discover(&alone).unwrap(), &IngestOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("shear1")
+            && err.contains("--particle-density")
+            && err.contains("comp.restart"),
+        "{err}"
+    );
+    let o = IngestOptions {
+        particle_density: Some(2500.0),
+        grain_diameters: vec![0.0002, 0.00018],
+        ..Default::default()
+    };
+    let a = run(&alone, &o);
+    let chained: Vec<Sample> = run(&dirs, &IngestOptions::default())
+        .into_iter()
+        .filter(|x| x.run == "shear1")
+        .collect();
+    assert_eq!(a.len(), chained.len());
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300);
+    for (x, y) in a.iter().zip(&chained) {
+        assert_eq!((x.step, x.rho_b, x.s), (y.step, y.rho_b, y.s));
+        // Chained, phi is grain volume (the parent's dump radii) / cell volume; alone it is
+        // rho_b / rho_p: the same number by two roundings.
+        assert!(
+            (x.phi - y.phi).abs() <= 1e-12 * y.phi,
+            "{} {}",
+            x.phi,
+            y.phi
+        );
+        for k in 0..9 {
+            assert!(
+                close(x.d[k], y.d[k]) || (x.d[k] - y.d[k]).abs() < 1e-9,
+                "{}",
+                x.step
+            );
+        }
+        match (x.extra.get("I"), y.extra.get("I")) {
+            (Some(p), Some(q)) => assert!(close(*p, *q), "{p} {q}"),
+            (p, q) => assert_eq!(p.is_some(), q.is_some()),
+        }
+    }
+    assert!(a.iter().any(|x| x.extra.contains_key("I")));
+    assert_eq!(a[0].e, nalgebra::Matrix3::zeros());
+}

@@ -30,6 +30,13 @@ pub struct IngestArgs {
     /// (repeatable), e.g. `--map cell.txt:c_p[1]=pxx`.
     #[arg(long = "map", value_name = "FILE:COL=MEANING")]
     pub map: Vec<String>,
+    /// Grain density, kg/m^3, for runs whose deck, dumps and restart chain do not give it
+    /// (a continuation given without the run it continues).
+    #[arg(long, value_name = "KG_M3")]
+    pub particle_density: Option<f64>,
+    /// Grain diameters, m, comma-separated, likewise (used for the inertial number).
+    #[arg(long, value_name = "D1,D2,...", value_delimiter = ',')]
+    pub grain_diameters: Vec<f64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -156,7 +163,27 @@ pub fn run_ingest(args: &IngestArgs) -> Result<String> {
         map: UserMap::parse(&args.map)?,
         progress: !args.quiet,
         reference_density: args.reference_density,
+        particle_density: args.particle_density,
+        grain_diameters: args.grain_diameters.clone(),
     };
+    if let Some(r) = args.particle_density {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(DemError::Argument {
+                arg: format!("--particle-density {r}"),
+                msg: "must be a positive density in kg/m^3".into(),
+            });
+        }
+    }
+    if let Some(d) = args
+        .grain_diameters
+        .iter()
+        .find(|d| !(d.is_finite() && **d > 0.0))
+    {
+        return Err(DemError::Argument {
+            arg: format!("--grain-diameters {d}"),
+            msg: "each diameter must be a positive length in m".into(),
+        });
+    }
     if let Some(r) = args.reference_density {
         if !(r.is_finite() && r > 0.0) {
             return Err(DemError::Argument {

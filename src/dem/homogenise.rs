@@ -71,6 +71,11 @@ pub struct IngestOptions {
     /// from the last state at or before it (along its restart chain) whose bulk density is at
     /// or below this value, kg/m^3; states before any such state use the default reference.
     pub reference_density: Option<f64>,
+    /// Grain density, kg/m^3, for runs whose files and restart chain do not give one (a
+    /// continuation given without the run it continues).
+    pub particle_density: Option<f64>,
+    /// Grain diameters, m, likewise (for the inertial number).
+    pub grain_diameters: Vec<f64>,
 }
 
 /// The files of one run, classified from their content.
@@ -226,6 +231,21 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<RunSources>> {
         for f in files {
             classify(f, &mut src)?;
         }
+        let decks: Vec<PathBuf> = src
+            .deck
+            .iter()
+            .cloned()
+            .chain(
+                src.ignored
+                    .iter()
+                    .filter(|(_, why)| why == "second input deck")
+                    .map(|(p, _)| p.clone()),
+            )
+            .collect();
+        if decks.len() > 1 {
+            runs.extend(split_by_deck(src, decks)?);
+            continue;
+        }
         if src.deck.is_none() {
             // The deck beside individually given outputs.
             let mut cands: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -247,9 +267,130 @@ pub fn discover(paths: &[PathBuf]) -> Result<Vec<RunSources>> {
                 src.deck = Some(own);
             } else if cands.len() == 1 {
                 src.deck = Some(cands[0].clone());
+            } else {
+                // Several decks beside: the one that writes the given files.
+                let given: Vec<PathBuf> = src.used_files();
+                let claims =
+                    |d: &Deck| !given.is_empty() && given.iter().all(|f| deck_claims(d, f));
+                if let Some(c) = cands
+                    .iter()
+                    .find(|c| Deck::read(c).map(|d| claims(&d)).unwrap_or(false))
+                {
+                    src.name = run_name_of_deck(c);
+                    src.deck = Some(c.clone());
+                }
             }
         }
         runs.push(src);
+    }
+    Ok(runs)
+}
+
+/// Run name of a deck: `in.NAME`, `NAME.in` or `NAME.lmp` give `NAME`.
+fn run_name_of_deck(deck: &Path) -> String {
+    let f = deck
+        .file_name()
+        .map(|f| f.to_string_lossy().to_string())
+        .unwrap_or_default();
+    f.strip_prefix("in.")
+        .or_else(|| f.strip_suffix(".in"))
+        .or_else(|| f.strip_suffix(".lmp"))
+        .unwrap_or(&f)
+        .to_string()
+}
+
+/// Does the deck write `file` (`fix print`, `fix ave/time` or dump, by file name)?
+fn deck_claims(d: &Deck, file: &Path) -> bool {
+    d.print_for(file).is_some()
+        || d.ave_time_for(file, None).is_some()
+        || d.dump_for(file).is_some()
+}
+
+/// A folder holding several decks: one run per deck, named after it, with the outputs that
+/// deck writes and the log that echoes it; files no deck claims stay in a run named after the
+/// folder. Restart chains between the runs are linked later by their restart file names.
+fn split_by_deck(folder: RunSources, decks: Vec<PathBuf>) -> Result<Vec<RunSources>> {
+    let parsed: Vec<Deck> = decks.iter().map(|d| Deck::read(d)).collect::<Result<_>>()?;
+    let mut runs: Vec<RunSources> = decks
+        .iter()
+        .map(|d| RunSources {
+            name: run_name_of_deck(d),
+            dir: folder.dir.clone(),
+            deck: Some(d.clone()),
+            ..Default::default()
+        })
+        .collect();
+    let mut rest = RunSources {
+        name: folder.name.clone(),
+        dir: folder.dir.clone(),
+        ..Default::default()
+    };
+    // Logs: the one whose echoed commands write the same files and restarts as the deck,
+    // else `log.NAME` for `in.NAME`.
+    let logs: Vec<PathBuf> = folder
+        .log
+        .iter()
+        .cloned()
+        .chain(
+            folder
+                .ignored
+                .iter()
+                .filter(|(_, why)| why == "second engine log")
+                .map(|(p, _)| p.clone()),
+        )
+        .collect();
+    let signature = |d: &Deck| {
+        (
+            d.output_files(),
+            d.read_restart.clone(),
+            d.write_restarts.clone(),
+        )
+    };
+    for log in logs {
+        let from_log = Deck::read_log(&log, None)?;
+        let lname = log
+            .file_name()
+            .map(|f| f.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let k = parsed
+            .iter()
+            .position(|d| from_log.has_run_commands() && signature(d) == signature(&from_log))
+            .or_else(|| runs.iter().position(|r| lname == format!("log.{}", r.name)));
+        match k {
+            Some(k) if runs[k].log.is_none() => runs[k].log = Some(log),
+            _ => rest
+                .ignored
+                .push((log, "engine log of no deck in its folder".into())),
+        }
+    }
+    let claim = |f: &Path| parsed.iter().position(|d| deck_claims(d, f));
+    for (files, kind) in [
+        (&folder.series, 0),
+        (&folder.atoms, 1),
+        (&folder.contacts, 2),
+    ] {
+        for f in files {
+            let target = match claim(f) {
+                Some(k) => &mut runs[k],
+                None => &mut rest,
+            };
+            match kind {
+                0 => target.series.push(f.clone()),
+                1 => target.atoms.push(f.clone()),
+                _ => target.contacts.push(f.clone()),
+            }
+        }
+    }
+    for (p, why) in folder.ignored {
+        if why != "second input deck" && why != "second engine log" {
+            rest.ignored.push((p, why));
+        }
+    }
+    if !(rest.series.is_empty() && rest.atoms.is_empty() && rest.contacts.is_empty()) {
+        runs.push(rest);
+    } else if let Some(first) = runs.first_mut() {
+        // Restart files and the like: listed in the summary of the folder's first run.
+        first.ignored.extend(rest.ignored);
     }
     Ok(runs)
 }
@@ -1019,7 +1160,8 @@ fn read_run(
         last_atom_step = Some(af.step);
         check_atoms(path, af, ac)?;
         let rec = recs.entry(af.step).or_default();
-        process_atoms(af, ac, rho_p_deck, rec);
+        // Mass from radii needs a density: the deck's, else the one given on the command line.
+        process_atoms(af, ac, rho_p_deck.or(opts.particle_density), rec);
         if let Some(positions) = want_ids {
             let Some(idc) = ac.id else {
                 if !positions {
@@ -1454,12 +1596,33 @@ pub fn ingest(
                 r.report.diameters = dia;
             }
         }
-        if runs[i].rho_p.is_none() {
+        let r = &mut runs[i];
+        if r.rho_p.is_none() {
+            r.rho_p = opts.particle_density;
+            r.report.particle_density = opts.particle_density;
+        }
+        if r.mean_diameter.is_none() && !opts.grain_diameters.is_empty() {
+            let d = &opts.grain_diameters;
+            r.mean_diameter = Some(d.iter().sum::<f64>() / d.len() as f64);
+            r.report.diameters = d.clone();
+        }
+        if r.rho_p.is_none() {
+            let why = match &r.report.continues {
+                Some(c) => format!("nor in the run it continues ('{c}')"),
+                None => match r.deck.as_ref().and_then(|d| d.read_restart.clone()) {
+                    Some(f) => format!(
+                        "and the run that wrote its restart file '{f}' is not among the inputs"
+                    ),
+                    None => "in the run's files".into(),
+                },
+            };
             return Err(DemError::Run {
-                run: runs[i].report.name.clone(),
-                msg: "particle density unknown: no 'density' in the deck and no \
-                      radius/diameter column in an atom dump"
-                    .into(),
+                run: r.report.name.clone(),
+                msg: format!(
+                    "particle density unknown: no 'density' in the deck and no radius/diameter \
+                     column in an atom dump {why}; give it with --particle-density KG_M3 (and \
+                     the grain sizes with --grain-diameters D1,D2,... in m)"
+                ),
             });
         }
     }
