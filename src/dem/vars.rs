@@ -128,10 +128,16 @@ impl Vars {
         match self.map.get(name) {
             None => Err(format!("variable '{name}' is not defined")),
             Some(Var::Index(s)) | Some(Var::Str(s)) => Ok(s.clone()),
-            Some(Var::Equal(f)) => self
-                .eval_var(name, f, 0)
-                .map(|v| fmt_g(v, 15))
-                .map_err(|e| format!("variable '{name}' ({f}) could not be evaluated: {e}")),
+            Some(Var::Equal(f)) => {
+                self.eval_var(name, f, 0, 0)
+                    .map(|v| fmt_g(v, 15))
+                    .map_err(|e| {
+                        format!(
+                            "variable '{name}' ({}) could not be evaluated: {e}",
+                            clip(f)
+                        )
+                    })
+            }
             Some(Var::Opaque(style)) => Err(format!(
                 "variable '{name}' ({style} style) could not be evaluated: its value is only \
                  known to the engine at run time"
@@ -139,7 +145,15 @@ impl Vars {
         }
     }
 
-    fn eval_var(&self, name: &str, formula: &str, depth: usize) -> Result<f64, String> {
+    /// `nest`: the nesting of the formula that refers to this variable (the bound on
+    /// nesting covers the chain of variables too).
+    fn eval_var(
+        &self,
+        name: &str,
+        formula: &str,
+        depth: usize,
+        nest: usize,
+    ) -> Result<f64, String> {
         if depth > 32 {
             return Err(format!("variable '{name}' refers to itself"));
         }
@@ -148,13 +162,14 @@ impl Vars {
             i: 0,
             vars: self,
             depth,
+            nest,
         }
         .run()
     }
 
     /// Evaluate an equal-style formula (`$(expr)` or a variable's), constants only.
     pub fn eval(&self, formula: &str) -> Result<f64, String> {
-        self.eval_var("", formula, 0)
+        self.eval_var("", formula, 0, 0)
     }
 
     /// Substitute `$x`, `${name}` and `$(expr)` outside quotes in one command line, as the
@@ -243,7 +258,7 @@ impl Vars {
                 };
                 self.eval(expr)
                     .map(|v| format_c(v, fmt))
-                    .map_err(|e| format!("'{reference}' could not be evaluated: {e}"))
+                    .map_err(|e| format!("'{}' could not be evaluated: {e}", clip(&reference)))
             } else {
                 self.value_text(&body)
             };
@@ -279,6 +294,14 @@ fn format_c(v: f64, fmt: Option<&str>) -> String {
     }
 }
 
+/// A formula as an error message quotes it: at most 60 characters.
+fn clip(f: &str) -> String {
+    match f.char_indices().nth(60) {
+        Some((i, _)) => format!("{}...", &f[..i]),
+        None => f.to_string(),
+    }
+}
+
 /// Recursive-descent evaluator with the engines' precedence (low to high):
 /// `||`, `&&`, `== !=`, `< <= > >=`, `+ -`, `* / %`, `^`, unary `- !`.
 struct Parser<'a> {
@@ -286,7 +309,12 @@ struct Parser<'a> {
     i: usize,
     vars: &'a Vars,
     depth: usize,
+    /// Current nesting of the recursive descent.
+    nest: usize,
 }
+
+/// Deepest nesting a formula may have (engine decks use a handful of levels).
+const MAX_NESTING: usize = 200;
 
 impl Parser<'_> {
     fn run(mut self) -> Result<f64, String> {
@@ -295,7 +323,7 @@ impl Parser<'_> {
         if self.i < self.s.len() {
             return Err(format!(
                 "unexpected '{}'",
-                String::from_utf8_lossy(&self.s[self.i..])
+                clip(&String::from_utf8_lossy(&self.s[self.i..]))
             ));
         }
         if !v.is_finite() {
@@ -412,7 +440,20 @@ impl Parser<'_> {
         Ok(a)
     }
 
+    /// Every nesting level (parentheses, unary operators, function arguments) passes here:
+    /// the bound keeps a hostile formula from overflowing the stack.
     fn unary(&mut self) -> Result<f64, String> {
+        self.nest += 1;
+        let r = if self.nest > MAX_NESTING {
+            Err(format!("nested deeper than {MAX_NESTING} levels"))
+        } else {
+            self.unary_inner()
+        };
+        self.nest -= 1;
+        r
+    }
+
+    fn unary_inner(&mut self) -> Result<f64, String> {
         if self.eat("-") {
             return Ok(-self.unary()?);
         }
@@ -485,7 +526,7 @@ impl Parser<'_> {
         if word.is_empty() {
             return Err(format!(
                 "unexpected '{}'",
-                String::from_utf8_lossy(&self.s[self.i..])
+                clip(&String::from_utf8_lossy(&self.s[self.i..]))
             ));
         }
         if let Some(name) = word.strip_prefix("v_") {
@@ -493,11 +534,11 @@ impl Parser<'_> {
                 None => return Err(format!("variable '{name}' is not defined")),
                 Some(Var::Equal(f)) => self
                     .vars
-                    .eval_var(name, f, self.depth + 1)
-                    .map_err(|e| format!("v_{name} ({f}): {e}"))?,
+                    .eval_var(name, f, self.depth + 1, self.nest)
+                    .map_err(|e| format!("v_{name} ({}): {e}", clip(f)))?,
                 Some(Var::Index(s)) | Some(Var::Str(s)) => self
                     .vars
-                    .eval_var(name, s, self.depth + 1)
+                    .eval_var(name, s, self.depth + 1, self.nest)
                     .map_err(|e| format!("v_{name} ('{s}'): {e}"))?,
                 Some(Var::Opaque(style)) => {
                     return Err(format!(
@@ -632,6 +673,16 @@ mod tests {
         assert!(e.contains("'h'") && e.contains("'lx'"), "{e}");
         assert!(v.value_text("p").unwrap_err().contains("c_p"));
         assert!(v.value_text("zz").unwrap_err().contains("not defined"));
+        // Nesting beyond the bound is an error, not a stack overflow (200,000 levels).
+        let deep = format!(
+            "variable d equal {}1{}",
+            "(".repeat(200_000),
+            ")".repeat(200_000)
+        );
+        let e = vars(&[&deep]).value_text("d").unwrap_err();
+        assert!(e.contains("nested deeper than"), "{e}");
+        let ok = format!("variable d equal {}1{}", "(".repeat(50), ")".repeat(50));
+        assert_eq!(vars(&[&ok]).value_text("d").unwrap(), "1");
     }
 
     #[test]
