@@ -1,5 +1,5 @@
 //! Fuzz targets, one per parser: atom dump, local (contact) dump with the ingest that joins it
-//! to the atoms, time series, deck, samples CSV, law file (loaded, then evaluated), scene TOML
+//! to the atoms, time series, deck and engine log, samples CSV, law file (loaded, then evaluated), scene TOML
 //! and run checkpoint (`--resume`). Each mutates a real input (tests/fixtures, calibration/,
 //! examples/, a checkpoint the runner writes) in 1-4 places (lines deleted, duplicated,
 //! swapped, truncated, a word or a JSON leaf replaced by a hostile value: 0, -1, 1e300, nan,
@@ -310,13 +310,28 @@ fn fuzz_time_series() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Decks (one with variables, `$x`, `${name}`, `$(expr)` and equal-style arithmetic) and the
+/// engine log that echoes a deck's commands (read in its place when present).
 #[test]
 fn fuzz_deck() {
-    let seed = fixture("in.lig_iso");
+    let vars = root().join("tests/fixtures/dem/vars/lig_vars");
+    let seeds = [
+        fixture("in.lig_iso"),
+        std::fs::read_to_string(vars.join("in.lig_vars")).unwrap(),
+    ];
+    let log = std::fs::read_to_string(vars.join("log.liggghts")).unwrap();
     let path = Path::new("in.fuzz");
     runner()
-        .run(&edits(), |eds| {
-            let _ = grainsph::dem::deck::Deck::parse(&mutate_text(&seed, &eds), path);
+        .run(&(0usize..3, edits()), |(k, eds)| {
+            if k < 2 {
+                let _ = grainsph::dem::deck::Deck::parse(&mutate_text(&seeds[k], &eds), path);
+            } else {
+                let _ = grainsph::dem::deck::Deck::parse_log(
+                    &mutate_text(&log, &eds),
+                    Path::new("log.liggghts"),
+                    Some(&seeds[1]),
+                );
+            }
             Ok(())
         })
         .unwrap();
