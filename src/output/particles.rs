@@ -128,7 +128,7 @@ impl SeriesWriter {
         idx.sort_unstable();
         if idx.len() < keep || idx.iter().take(keep).enumerate().any(|(k, &i)| k != i) {
             return Err(bad(format!(
-                "holds frames {} (of {}); the checkpoint counts {keep} written: not this run's series",
+                "holds frames {} (of {}); the checkpoint counts {keep} written: not this run's series (move it aside and resume again: the frames from the checkpoint on then go to a new segment file)",
                 match (idx.first(), idx.last()) {
                     (Some(a), Some(b)) => format!("{a}..={b}"),
                     _ => "none".into(),
