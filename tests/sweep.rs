@@ -133,6 +133,12 @@ fn slit_scene(dir: &Path) -> PathBuf {
     p
 }
 
+/// Two Courant numbers by two gravities, one of them beyond the watchdog (1e6 m/s^2).
+const TWO_BY_TWO: [&str; 2] = [
+    "solver.courant=0.3,0.15",
+    "domain.gravity=[0.0, 0.0, -9.81],[0.0, 0.0, -1.0e6]",
+];
+
 fn opts(scene: PathBuf, out: PathBuf, vary: &[&str], jobs: usize) -> SweepOptions {
     SweepOptions {
         scene,
@@ -153,10 +159,7 @@ fn opts(scene: PathBuf, out: PathBuf, vary: &[&str], jobs: usize) -> SweepOption
 fn a_small_sweep_tabulates_fails_gracefully_and_does_not_depend_on_jobs() {
     let dir = tmp("e2e");
     let sc = slit_scene(&dir);
-    let vary = [
-        "solver.courant=0.3,0.15",
-        "domain.gravity=[0.0, 0.0, -9.81],[0.0, 0.0, -1.0e6]",
-    ];
+    let vary = TWO_BY_TWO;
     let a = sweep(&opts(sc.clone(), dir.join("a"), &vary, 1)).unwrap();
     let b = sweep(&opts(sc, dir.join("b"), &vary, 2)).unwrap();
     let rows = |s: &serde_json::Value| s["rows"].as_array().unwrap().clone();
@@ -270,10 +273,7 @@ fn a_job_array_of_listed_commands_assembles_the_same_table() {
     use std::process::Command;
     let dir = tmp("array");
     let sc = slit_scene(&dir);
-    let vary = [
-        "solver.courant=0.3,0.15",
-        "domain.gravity=[0.0, 0.0, -9.81],[0.0, 0.0, -1.0e6]",
-    ];
+    let vary = TWO_BY_TWO;
     let bin = PathBuf::from(env!("CARGO_BIN_EXE_grainsph"));
     let out = dir.join("array");
     let sweep_cmd = |extra: &[&str]| {
