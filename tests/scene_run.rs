@@ -450,7 +450,8 @@ fn bottom_stress_and_speed(h5: &Path) -> Vec<(f64, f64)> {
         let row: Vec<usize> = (0..x.len() / 3)
             .filter(|&i| x[3 * i + 2] < zmin + 1e-4)
             .collect();
-        let szz = row.iter().map(|&i| s[6 * i + 2]).sum::<f64>() / row.len() as f64;
+        // Tensors as xx xy xz yy yz zz: zz is the sixth.
+        let szz = row.iter().map(|&i| s[6 * i + 5]).sum::<f64>() / row.len() as f64;
         let vmax = v
             .chunks(3)
             .map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt())
