@@ -731,6 +731,38 @@ fn a_resumed_run_writes_the_uninterrupted_summary_and_series() {
         let frames_a = series_frames(&a.join(format!("{name}.h5")));
         assert!(frames_a.len() >= 4, "{file}: {} frames", frames_a.len());
         assert!(sa["stream"]["frames"].as_u64().unwrap() >= 2, "{file}");
+        // Where the wall time went, over all segments: every stage, and the frames,
+        // checkpoints and snapshots inside them.
+        for s in [&sa, &sb] {
+            let ws = &s["wall_split_s"];
+            let st = ws["stages"].as_object().unwrap();
+            let names: Vec<&str> = s["stages"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x["name"].as_str().unwrap())
+                .collect();
+            assert_eq!(
+                st.keys().map(|k| k.as_str()).collect::<Vec<_>>().len(),
+                names.len()
+            );
+            assert!(names.iter().all(|n| st.contains_key(*n)), "{ws}");
+            let in_stages: f64 = st.values().map(f).sum();
+            let parts = f(&ws["output"]) + f(&ws["checkpoint"]) + f(&ws["snapshots"]);
+            assert!(parts >= 0.0 && parts <= in_stages, "{ws}");
+            assert!(
+                in_stages <= f(&s["wall_time_s"]) * (1.0 + 1e-9),
+                "{ws} {}",
+                s["wall_time_s"]
+            );
+            let fr: f64 = s["wall_fractions"]["stages"]
+                .as_object()
+                .unwrap()
+                .values()
+                .map(f)
+                .sum();
+            assert!(fr > 0.0 && fr <= 1.0 + 1e-9, "{}", s["wall_fractions"]);
+        }
         assert_eq!(comparable(sa.clone(), &a), comparable(sb, &b), "{file}");
         let again = resume(None);
         assert_eq!(comparable(sa.clone(), &a), comparable(again, &b), "{file}");

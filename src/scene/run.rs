@@ -737,6 +737,9 @@ struct RunState {
     /// Figures written so far.
     #[serde(default)]
     figures: Vec<String>,
+    /// Wall time by stage and by kind of work, so far.
+    #[serde(default)]
+    wall_split: WallSplit,
     /// Frames in the particle series at the checkpoint: a resumed run reopens the series,
     /// drops the frames written after it and appends (None: a new series segment).
     #[serde(default)]
@@ -831,6 +834,18 @@ impl RunState {
         }
         Ok(())
     }
+}
+
+/// Where a run's wall time went, s (all segments of a resumed run): each finished stage, the
+/// stage in progress, and inside them the particle frames (fields, HDF5 write, stream
+/// widths), checkpoints and snapshot figures.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+struct WallSplit {
+    stages: Vec<(String, f64)>,
+    stage_now: f64,
+    output: f64,
+    checkpoint: f64,
+    snapshots: f64,
 }
 
 /// Simulated times a checkpoint may hold, s: beyond 10^9 s a step of 10^-7 s rounds away
@@ -1257,6 +1272,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 air: None,
                 stream_frames: vec![],
                 figures: vec![],
+                wall_split: WallSplit::default(),
                 frames_written: Some(0),
             };
             (s, rs)
@@ -1318,6 +1334,9 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
     let has_gates = scene.stages.iter().any(|s| !s.open.is_empty());
     let mut last_ck_wall = std::time::Instant::now();
+    // Wall time of the stage in progress is folded into rs.wall_split at every checkpoint
+    // and stage end (so a checkpoint carries it).
+    let mut stage_mark = std::time::Instant::now();
     for m in super::validate::unreachable_snapshots(&scene) {
         eprintln!("note: {m}");
     }
@@ -1430,6 +1449,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 catch_up(&mut rs.next_sample, t, sample_dt);
             }
             if t >= rs.next_output - 1e-12 {
+                let w0 = std::time::Instant::now();
                 frame_fields(
                     &solver,
                     &scene.output.fields,
@@ -1452,6 +1472,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     ));
                 }
                 catch_up(&mut rs.next_output, t, scene.output.interval.si);
+                rs.wall_split.output += w0.elapsed().as_secs_f64();
             }
             let t_ref = if has_gates { rs.t_open } else { Some(0.0) };
             if let Some(t_ref) = t_ref {
@@ -1459,9 +1480,11 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     if !rs.snapshots_done[k] && t - t_ref >= ts.si - 1e-9 {
                         rs.snapshots_done[k] = true;
                         if !opts.no_figures {
+                            let w0 = std::time::Instant::now();
                             let f = out.join(format!("snapshot-{:.3}s.png", ts.si));
                             draw_snapshot(&f, &solver, &scene, h0, t - t_ref, has_gates)?;
                             figures.push(f.display().to_string());
+                            rs.wall_split.snapshots += w0.elapsed().as_secs_f64();
                         }
                     }
                 }
@@ -1482,15 +1505,21 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             if wall_due || t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts)
             {
                 last_ck_wall = std::time::Instant::now();
+                rs.wall_split.stage_now += stage_mark.elapsed().as_secs_f64();
+                stage_mark = std::time::Instant::now();
                 rs.solver = solver.checkpoint();
                 rs.air = solver.coupling().and_then(|c| c.save_state());
-                rs.wall_time_before += wall_start.elapsed().as_secs_f64();
+                // The segment's wall so far, taken once: the same amount added for the
+                // checkpoint and removed after it (the write's own time stays in the run's).
+                let seg_wall = wall_start.elapsed().as_secs_f64();
+                rs.wall_time_before += seg_wall;
                 rs.figures = figures.clone();
                 rs.frames_written = Some(series.frames());
                 write_json(&ck_path, &rs)?;
+                rs.wall_split.checkpoint += last_ck_wall.elapsed().as_secs_f64();
                 rs.air = None;
                 rs.figures.clear();
-                rs.wall_time_before -= wall_start.elapsed().as_secs_f64();
+                rs.wall_time_before -= seg_wall;
                 if let Some(c) = scene.output.checkpoint_interval {
                     catch_up(&mut rs.next_checkpoint, t, c.si);
                 }
@@ -1622,6 +1651,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         }
         rs.stage_ends
             .push((stg.name.clone(), solver.time(), solver.steps()));
+        let w = rs.wall_split.stage_now + stage_mark.elapsed().as_secs_f64();
+        rs.wall_split.stages.push((stg.name.clone(), w));
+        rs.wall_split.stage_now = 0.0;
+        stage_mark = std::time::Instant::now();
         rs.stage += 1;
         rs.stage_started = false;
     }
@@ -1634,6 +1667,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     saved.wall_time_before = wall;
     saved.figures = figures.clone();
     saved.frames_written = Some(series.frames());
+    saved.wall_split.stage_now += stage_mark.elapsed().as_secs_f64();
     let series_path = series.h5_path().to_path_buf();
     series.finish()?;
     write_json(&ck_path, &saved)?;
@@ -1736,6 +1770,17 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         eprintln!("note: {m}");
     }
     summary["snapshots_missed"] = json!(missed);
+    // Where the wall time went (wall_* keys: what differs between two runs of one scene).
+    let ws = &rs.wall_split;
+    let frac = |x: f64| if wall > 0.0 { x / wall } else { 0.0 };
+    summary["wall_split_s"] = json!({
+        "stages": ws.stages.iter().map(|(n, w)| (n.clone(), json!(w))).collect::<serde_json::Map<_, _>>(),
+        "output": ws.output, "checkpoint": ws.checkpoint, "snapshots": ws.snapshots,
+    });
+    summary["wall_fractions"] = json!({
+        "stages": ws.stages.iter().map(|(n, w)| (n.clone(), json!(frac(*w)))).collect::<serde_json::Map<_, _>>(),
+        "output": frac(ws.output), "checkpoint": frac(ws.checkpoint), "snapshots": frac(ws.snapshots),
+    });
     summary["estimate"] = json!(st.estimate);
     if let Some(c) = solver.coupling() {
         summary["air"] = c.report();
