@@ -33,6 +33,17 @@ fn opts(scene: &Path, out: &Path, set: &[&str]) -> RunOptions {
     }
 }
 
+/// Options resuming the run in `out` (quiet, no figures).
+fn resume_opts(out: &Path) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        resume: true,
+        quiet: true,
+        no_figures: true,
+        ..Default::default()
+    }
+}
+
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or(f64::NAN)
 }
@@ -192,16 +203,7 @@ fn resumed_run_equals_uninterrupted() {
     o.stop_at = Some(0.002);
     let stop = run(&o).unwrap();
     assert!(stop.get("stopped_at").is_some());
-    let resume = RunOptions {
-        scene: None,
-        law: None,
-        out: b.clone(),
-        resume: true,
-        quiet: true,
-        no_figures: true,
-        ..Default::default()
-    };
-    run(&resume).unwrap();
+    run(&resume_opts(&b)).unwrap();
     let state = |d: &Path| -> Value {
         let v: Value =
             serde_json::from_str(&std::fs::read_to_string(d.join("checkpoint.json")).unwrap())
@@ -261,13 +263,7 @@ fn a_corrupt_checkpoint_is_refused_naming_its_field() {
             serde_json::to_string(&v).unwrap(),
         )
         .unwrap();
-        let r = run(&RunOptions {
-            out: b.clone(),
-            resume: true,
-            quiet: true,
-            no_figures: true,
-            ..Default::default()
-        });
+        let r = run(&resume_opts(&b));
         let e = r.expect_err(want).to_string();
         assert!(
             e.contains(want) && e.contains("checkpoint.json"),
@@ -283,14 +279,7 @@ fn a_corrupt_checkpoint_is_refused_naming_its_field() {
         v[k] = 0.0.into();
     }
     std::fs::write(b.join("checkpoint.json"), v.to_string()).unwrap();
-    let s = run(&RunOptions {
-        out: b.clone(),
-        resume: true,
-        quiet: true,
-        no_figures: true,
-        ..Default::default()
-    })
-    .unwrap();
+    let s = run(&resume_opts(&b)).unwrap();
     assert!(f(&s["sim_time_s"]) >= 1e8, "{}", s["sim_time_s"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -714,12 +703,8 @@ fn a_resumed_run_writes_the_uninterrupted_summary_and_series() {
         let older = std::fs::read(b.join("checkpoint.json")).unwrap();
         let resume = |stop: Option<f64>| {
             run(&RunOptions {
-                out: b.clone(),
-                resume: true,
                 stop_at: stop,
-                quiet: true,
-                no_figures: true,
-                ..Default::default()
+                ..resume_opts(&b)
             })
             .unwrap()
         };

@@ -71,11 +71,6 @@ pub fn compression(path: &Path) -> Result<Compression> {
     })
 }
 
-/// True when the file starts with the gzip magic bytes.
-pub fn is_gzip(path: &Path) -> Result<bool> {
-    Ok(compression(path)? == Compression::Gzip)
-}
-
 /// A decompressing reader over `inner` (a zstd stream that cannot even start is an error
 /// naming the file).
 fn decoder<R: Read + Send + 'static>(

@@ -1361,7 +1361,6 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     };
     let steps0 = solver.steps();
     let mut last_draw = std::time::Instant::now();
-    let mut figures: Vec<String> = std::mem::take(&mut rs.figures);
     let mut stopped_early = false;
     let mut interrupted = false;
     let vmax = |s: &Solver<AnyLaw>| {
@@ -1483,7 +1482,7 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                             let w0 = std::time::Instant::now();
                             let f = out.join(format!("snapshot-{:.3}s.png", ts.si));
                             draw_snapshot(&f, &solver, &scene, h0, t - t_ref, has_gates)?;
-                            figures.push(f.display().to_string());
+                            rs.figures.push(f.display().to_string());
                             rs.wall_split.snapshots += w0.elapsed().as_secs_f64();
                         }
                     }
@@ -1513,12 +1512,10 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                 // checkpoint and removed after it (the write's own time stays in the run's).
                 let seg_wall = wall_start.elapsed().as_secs_f64();
                 rs.wall_time_before += seg_wall;
-                rs.figures = figures.clone();
                 rs.frames_written = Some(series.frames());
                 write_json(&ck_path, &rs)?;
                 rs.wall_split.checkpoint += last_ck_wall.elapsed().as_secs_f64();
                 rs.air = None;
-                rs.figures.clear();
                 rs.wall_time_before -= seg_wall;
                 if let Some(c) = scene.output.checkpoint_interval {
                     catch_up(&mut rs.next_checkpoint, t, c.si);
@@ -1665,11 +1662,13 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
     let mut saved = rs.clone();
     saved.air = solver.coupling().and_then(|c| c.save_state());
     saved.wall_time_before = wall;
-    saved.figures = figures.clone();
     saved.frames_written = Some(series.frames());
     saved.wall_split.stage_now += stage_mark.elapsed().as_secs_f64();
     let series_path = series.h5_path().to_path_buf();
     series.finish()?;
+    // The end figures join the snapshots (the final checkpoint lists only the latter, so a
+    // resumed finished run draws the end figures once).
+    let mut figures = std::mem::take(&mut rs.figures);
     write_json(&ck_path, &saved)?;
     if interrupted {
         return Err(RunError::Interrupted {
