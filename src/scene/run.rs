@@ -1503,14 +1503,17 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
                     >= opts.checkpoint_wall_s.unwrap_or(WALL_CHECKPOINT_S);
             if wall_due || t >= rs.next_checkpoint - 1e-12 || opts.stop_at.is_some_and(|ts| t >= ts)
             {
-                last_ck_wall = std::time::Instant::now();
-                rs.wall_split.stage_now += stage_mark.elapsed().as_secs_f64();
-                stage_mark = std::time::Instant::now();
+                // The stage's share and the segment's wall so far read off one instant (a
+                // resumed run's stages must not outgrow its wall time); the segment's wall
+                // is added for the checkpoint and removed after it (the write's own time
+                // stays in the run's).
+                let now = std::time::Instant::now();
+                last_ck_wall = now;
+                rs.wall_split.stage_now += now.duration_since(stage_mark).as_secs_f64();
+                stage_mark = now;
+                let seg_wall = now.duration_since(wall_start).as_secs_f64();
                 rs.solver = solver.checkpoint();
                 rs.air = solver.coupling().and_then(|c| c.save_state());
-                // The segment's wall so far, taken once: the same amount added for the
-                // checkpoint and removed after it (the write's own time stays in the run's).
-                let seg_wall = wall_start.elapsed().as_secs_f64();
                 rs.wall_time_before += seg_wall;
                 rs.frames_written = Some(series.frames());
                 write_json(&ck_path, &rs)?;
@@ -1656,14 +1659,18 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
         rs.stage_started = false;
     }
     bar.finish_and_clear();
-    let wall = rs.wall_time_before + wall_start.elapsed().as_secs_f64();
+    // The run's wall time and the open stage's share read off one instant, so a resumed
+    // run's stages never sum to more than its wall time.
+    let now = std::time::Instant::now();
+    let wall = rs.wall_time_before + now.duration_since(wall_start).as_secs_f64();
+    let stage_open = now.duration_since(stage_mark).as_secs_f64();
     // A final checkpoint: `--resume` of a finished run is a no-op, and tests compare states.
     rs.solver = solver.checkpoint();
     let mut saved = rs.clone();
     saved.air = solver.coupling().and_then(|c| c.save_state());
     saved.wall_time_before = wall;
     saved.frames_written = Some(series.frames());
-    saved.wall_split.stage_now += stage_mark.elapsed().as_secs_f64();
+    saved.wall_split.stage_now += stage_open;
     let series_path = series.h5_path().to_path_buf();
     series.finish()?;
     // The end figures join the snapshots (the final checkpoint lists only the latter, so a
