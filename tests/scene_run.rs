@@ -414,11 +414,42 @@ name = "final"
 t_end = "0.25 s"
 "#;
     let sc = scene_file(&dir, text);
-    let s = run(&opts(&sc, &dir.join("out"), &[])).unwrap();
+    // Frames every row period of the source (h0 / speed), as the pour emits its rows.
+    let s = run(&opts(
+        &sc,
+        &dir.join("out"),
+        &["output.interval=\"3.75 ms\""],
+    ))
+    .unwrap();
     let mb = &s["pile"]["mass_balance"];
     assert!(f(&s["pile"]["particles_on_plate"]) > 30.0, "{}", s["pile"]);
     assert!((f(&mb["mean_over_s"]) - 0.05).abs() < 1e-9, "{mb}");
     assert!(f(&mb["rel_error_mean"]).abs() < 0.03, "{mb}");
+    // Every frame's stress is the evaluated state's, also in the frames written right after
+    // the pour added IPs (the solver is rebuilt then): wherever IPs are compressed past
+    // rho_0, some carry pressure. (A frame of unevaluated stress would be all zeros.)
+    let rho0 = {
+        use grainsph::law::ConstitutiveLaw;
+        grainsph::law::LawFile::load_law(&law()).unwrap().rho_0()
+    };
+    let frames = series_frames(&dir.join("out/pile2d.h5"));
+    let mut checked = 0;
+    for (time, data) in &frames {
+        let get = |n: &str| data.iter().find(|(d, _, _)| d == n).map(|x| &x.2);
+        let (Some(rho), Some(p)) = (get("density"), get("pressure")) else {
+            continue;
+        };
+        let compressed = rho.iter().filter(|r| **r > 1.001 * rho0).count();
+        if compressed >= 5 {
+            checked += 1;
+            let loaded = p.iter().filter(|x| **x > 0.0).count();
+            assert!(
+                loaded > 0,
+                "t = {time}: {compressed} IPs past rho_0, none loaded"
+            );
+        }
+    }
+    assert!(checked >= 20, "{checked} frames with compressed IPs");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -1449,6 +1449,12 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
             }
             if t >= rs.next_output - 1e-12 {
                 let w0 = std::time::Instant::now();
+                // The stress of the current state (after a pour's new IPs or a gate it is
+                // stale until evaluated; the next step reuses this evaluation).
+                if let Err(e) = solver.evaluate_if_stale() {
+                    bar.finish_and_clear();
+                    return Err(save_failure(out, &rs, &scene.name, e));
+                }
                 frame_fields(
                     &solver,
                     &scene.output.fields,

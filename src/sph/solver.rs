@@ -660,22 +660,7 @@ impl<L: ConstitutiveLaw> Solver<L> {
         let timing = self.sph.timing;
         let t_eval0 = self.sph.counters.t_interactions + self.sph.counters.t_neighbours;
         let wall0 = timing.then(std::time::Instant::now);
-        // Rebuild and sort between steps, where reordering is cheap and safe. (h from the
-        // last evaluation is current to O(dt); `evaluate` re-checks with fresh h.)
-        if self.sph.h.len() != self.state.len() {
-            self.sph.update_h(&self.state);
-        }
-        if self.sph.nl.needs_rebuild(&self.state.x, &self.sph.h) {
-            self.sort_and_rebuild();
-        }
-        if !self.stepper.has_rates() {
-            let dt0 = match self.sph.s.dt {
-                DtMode::Fixed(dt) => dt,
-                DtMode::Adaptive => self.dt_limit(),
-            };
-            self.stepper
-                .ensure_rates(&mut self.sph, self.time, dt0, &mut self.state)?;
-        }
+        self.prepare_step()?;
         let limit = self.dt_limit();
         let mut info = StepInfo {
             dt_limit: limit,
@@ -1025,6 +1010,41 @@ impl<L: ConstitutiveLaw> Solver<L> {
         self.sph.nl.x_build.clear();
         self.stepper.invalidate();
         true
+    }
+
+    /// What a step does before it advances: lists rebuilt (and the particles re-sorted)
+    /// when due, and the rates evaluated at the current state when they are stale.
+    fn prepare_step(&mut self) -> Result<(), SphError> {
+        // Rebuild and sort between steps, where reordering is cheap and safe. (h from the
+        // last evaluation is current to O(dt); `evaluate` re-checks with fresh h.)
+        if self.sph.h.len() != self.state.len() {
+            self.sph.update_h(&self.state);
+        }
+        if self.sph.nl.needs_rebuild(&self.state.x, &self.sph.h) {
+            self.sort_and_rebuild();
+        }
+        if !self.stepper.has_rates() {
+            let dt0 = match self.sph.s.dt {
+                DtMode::Fixed(dt) => dt,
+                DtMode::Adaptive => self.dt_limit(),
+            };
+            self.stepper
+                .ensure_rates(&mut self.sph, self.time, dt0, &mut self.state)?;
+        }
+        Ok(())
+    }
+
+    /// Make [`Solver::stress`] (and the rates) those of the current state: after
+    /// [`Solver::from_checkpoint`] without rates, a `particles_mut` edit or a gate change
+    /// they are stale (zero after a checkpoint) until the next step evaluates them. This
+    /// does that evaluation now, exactly as the next step would (which then reuses it), so
+    /// it changes no result; an output written between steps calls it first. May re-sort
+    /// the particles, as a step does.
+    pub fn evaluate_if_stale(&mut self) -> Result<(), SphError> {
+        if self.state.is_empty() || self.stepper.has_rates() {
+            return Ok(());
+        }
+        self.prepare_step()
     }
 
     /// Rates at the current state (accelerations in `v`, density rates in `rho`, strain
