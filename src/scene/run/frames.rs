@@ -1,0 +1,174 @@
+//! Particle frames for the HDF5 + XDMF series, and the discharge samples.
+
+use crate::law::ConstitutiveLaw;
+use crate::output::particles::{Frame, SeriesWriter};
+use crate::output::OutputError;
+use crate::sph::Solver;
+use nalgebra::Matrix3;
+
+/// The requested fields of the current state, for the particle series.
+pub(super) fn frame_fields<L: ConstitutiveLaw>(
+    s: &Solver<L>,
+    fields: &[String],
+    m0: f64,
+    two_d: bool,
+) -> FrameData {
+    let p = s.particles();
+    let n = p.len();
+    let want = |f: &str| fields.iter().any(|x| x == f);
+    // The upper triangle row by row: the XDMF `Tensor6` order VTK (ParaView) expands.
+    let t6 = |m: &Matrix3<f64>| {
+        [
+            m[(0, 0)],
+            m[(0, 1)],
+            m[(0, 2)],
+            m[(1, 1)],
+            m[(1, 2)],
+            m[(2, 2)],
+        ]
+    };
+    // The stress array is from the last evaluation: before the first one (the initial frame)
+    // and after an outflow removal until the next one it does not cover every IP; the frame
+    // then leaves the stress (and what derives from it) out rather than misalign or pad.
+    let stress = s.stress();
+    let sigma: Vec<[f64; 6]> = if want("stress") && stress.len() == n {
+        stress.iter().map(t6).collect()
+    } else {
+        vec![]
+    };
+    // p = tr(sigma)/3 and q = sqrt(3 J2) (compression positive); q/p is 0 where p <= 0
+    // (a stress-free IP has no stress ratio).
+    let mut pressure = Vec::with_capacity(sigma.len());
+    let mut q = Vec::with_capacity(sigma.len());
+    let mut q_over_p = Vec::with_capacity(sigma.len());
+    for m in stress.iter().take(sigma.len()) {
+        let pm = m.trace() / 3.0;
+        let dev = m - Matrix3::identity() * pm;
+        let qm = (1.5 * dev.norm_squared()).sqrt();
+        pressure.push(pm);
+        q.push(qm);
+        q_over_p.push(if pm > 0.0 { qm / pm } else { 0.0 });
+    }
+    FrameData {
+        time: s.time(),
+        x: p.x.iter().map(|v| [v.x, v.y, v.z]).collect(),
+        v: if want("velocities") {
+            p.v.iter().map(|v| [v.x, v.y, v.z]).collect()
+        } else {
+            vec![]
+        },
+        speed: if want("velocities") {
+            p.v.iter().map(|v| v.norm()).collect()
+        } else {
+            vec![]
+        },
+        rho: if want("density") {
+            p.rho.clone()
+        } else {
+            vec![]
+        },
+        h: if want("h") {
+            s.smoothing_lengths()
+        } else {
+            vec![]
+        },
+        mass: if want("mass") { vec![m0; n] } else { vec![] },
+        sigma,
+        pressure,
+        q,
+        q_over_p,
+        e: if want("strain") {
+            p.e.iter().map(t6).collect()
+        } else {
+            vec![]
+        },
+        ids: p.id.clone(),
+        two_d,
+    }
+}
+
+/// One particle frame's data (empty vectors: not written).
+pub(super) struct FrameData {
+    time: f64,
+    x: Vec<[f64; 3]>,
+    v: Vec<[f64; 3]>,
+    speed: Vec<f64>,
+    rho: Vec<f64>,
+    h: Vec<f64>,
+    mass: Vec<f64>,
+    sigma: Vec<[f64; 6]>,
+    pressure: Vec<f64>,
+    q: Vec<f64>,
+    q_over_p: Vec<f64>,
+    e: Vec<[f64; 6]>,
+    ids: Vec<u64>,
+    two_d: bool,
+}
+
+impl FrameData {
+    pub(super) fn write(&self, w: &mut SeriesWriter) -> Result<(), OutputError> {
+        // A field is written when it was gathered (empty: not asked for, or not available).
+        let mut vectors = vec![];
+        if !self.v.is_empty() {
+            vectors.push(("velocities", self.v.as_slice()));
+        }
+        let mut scalars = vec![];
+        for (name, v) in [
+            ("speed", &self.speed),
+            ("density", &self.rho),
+            ("h", &self.h),
+            ("mass", &self.mass),
+            ("pressure", &self.pressure),
+            ("q", &self.q),
+            ("q_over_p", &self.q_over_p),
+        ] {
+            if !v.is_empty() {
+                scalars.push((name, v.as_slice()));
+            }
+        }
+        let mut tensors = vec![];
+        for (name, v) in [("stress", &self.sigma), ("strain", &self.e)] {
+            if !v.is_empty() {
+                tensors.push((name, v.as_slice()));
+            }
+        }
+        // A 2D IP is a prism of unit depth: its mass is per metre, its density still kg/m^3.
+        let mass_unit = if self.two_d { "kg/m" } else { "kg" };
+        let units = [
+            ("velocities", "m/s"),
+            ("speed", "m/s"),
+            ("density", "kg/m^3"),
+            ("h", "m"),
+            ("mass", mass_unit),
+            ("stress", "Pa"),
+            ("pressure", "Pa"),
+            ("q", "Pa"),
+            ("q_over_p", "1"),
+            ("strain", "1"),
+            ("id", "1"),
+        ];
+        w.write(&Frame {
+            time: self.time,
+            positions: &self.x,
+            vectors,
+            scalars,
+            tensors,
+            ids: &self.ids,
+            units: &units,
+        })
+    }
+}
+
+/// Mass past the slit floor (below it, or out of the domain), kg.
+pub(super) fn discharged_mass<L: ConstitutiveLaw>(
+    s: &Solver<L>,
+    z_floor: Option<f64>,
+    m0: f64,
+) -> f64 {
+    match z_floor {
+        // Material below the slit floor has passed the slit (nothing climbs back up), plus
+        // whatever has left the domain.
+        Some(z) => m0 * s.particles().x.iter().filter(|x| x.z < z).count() as f64 + s.mass_out(),
+        None => s.mass_out(),
+    }
+}

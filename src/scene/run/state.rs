@@ -1,0 +1,225 @@
+//! The runner's state beyond the solver's (stage, pours, histories, output clocks, wall
+//! split), checkpointed with it; its checks on resume; the failure checkpoint.
+
+use super::{write_json, RunError};
+use crate::measure;
+use crate::scene::build::Pour;
+use crate::scene::schema::*;
+use crate::sph::{Checkpoint, SphError};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// State of the runner beyond the solver's, checkpointed with it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub(super) struct RunState {
+    /// Scene file, overrides (the --law override included) and the SHA-256 of the scene text.
+    pub(super) scene_path: PathBuf,
+    pub(super) overrides: Vec<String>,
+    pub(super) scene_sha256: String,
+    pub(super) solver: Checkpoint,
+    pub(super) pours: Vec<(String, Pour)>,
+    /// Stage in progress and whether its start actions (opening gates) were done.
+    pub(super) stage: usize,
+    pub(super) stage_started: bool,
+    pub(super) stage_t0: f64,
+    /// A settle stage ends only after its IPs have moved faster than the threshold once.
+    pub(super) armed: bool,
+    /// Since when every IP has been slower than the settle threshold (for `settle_hold`).
+    #[serde(default)]
+    pub(super) calm_since: Option<f64>,
+    pub(super) t_open: Option<f64>,
+    /// (t, discharged mass) samples, and (t, mass in domain).
+    pub(super) discharge: Vec<(f64, f64)>,
+    pub(super) next_sample: f64,
+    pub(super) next_output: f64,
+    pub(super) next_checkpoint: f64,
+    pub(super) snapshots_done: Vec<bool>,
+    pub(super) stage_ends: Vec<(String, f64, u64)>,
+    pub(super) wall_time_before: f64,
+    pub(super) segment: usize,
+    pub(super) mass_initial: f64,
+    /// Sum over steps of the particle count.
+    pub(super) particle_steps: f64,
+    /// (time integral of the first plate's normal force, duration) over the current stage:
+    /// the final stage's mean plate force, for the pile's mass balance.
+    #[serde(default)]
+    pub(super) plate_impulse: (f64, f64),
+    /// The air coupling's state at the checkpoint (`air::AirState`; None without air, and
+    /// in memory between checkpoints).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) air: Option<Value>,
+    /// Stream widths at the frames after the gate opened, so far.
+    #[serde(default)]
+    pub(super) stream_frames: Vec<Vec<measure::StreamSlice>>,
+    /// Figures written so far.
+    #[serde(default)]
+    pub(super) figures: Vec<String>,
+    /// Wall time by stage and by kind of work, so far.
+    #[serde(default)]
+    pub(super) wall_split: WallSplit,
+    /// Frames in the particle series at the checkpoint: a resumed run reopens the series,
+    /// drops the frames written after it and appends (None: a new series segment).
+    #[serde(default)]
+    pub(super) frames_written: Option<usize>,
+}
+
+impl RunState {
+    /// `Err(field and why)` if the run state cannot belong to `scene` (with `n_pours` pours):
+    /// a stage index past the last stage, per-snapshot or per-pour lists of another length,
+    /// non-finite or negative times and masses.
+    pub(super) fn check(&self, scene: &Scene, n_pours: usize) -> Result<(), String> {
+        let n_st = scene.stages.len();
+        if self.stage > n_st {
+            return Err(format!(
+                "stage = {}: the scene has {n_st} stages",
+                self.stage
+            ));
+        }
+        if self.stage_ends.len() > n_st {
+            return Err(format!(
+                "stage_ends has {} entries for {n_st} stages",
+                self.stage_ends.len()
+            ));
+        }
+        let n_snap = scene.output.snapshots.len();
+        if self.snapshots_done.len() != n_snap {
+            return Err(format!(
+                "snapshots_done has {} entries; the scene has {n_snap} snapshots",
+                self.snapshots_done.len()
+            ));
+        }
+        if self.pours.len() != n_pours {
+            return Err(format!(
+                "pours has {} entries; the scene has {n_pours} pours",
+                self.pours.len()
+            ));
+        }
+        let times = [
+            ("stage_t0", self.stage_t0),
+            ("next_sample", self.next_sample),
+            ("next_output", self.next_output),
+            ("next_checkpoint", self.next_checkpoint),
+            ("wall_time_before", self.wall_time_before),
+            ("particle_steps", self.particle_steps),
+        ];
+        for (k, v) in times {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{k} = {v} must be finite and >= 0"));
+            }
+        }
+        let sim_times = [
+            ("solver.time", self.solver.time),
+            ("stage_t0", self.stage_t0),
+            ("next_sample", self.next_sample),
+            ("next_output", self.next_output),
+            ("t_open", self.t_open.unwrap_or(0.0)),
+            ("calm_since", self.calm_since.unwrap_or(0.0)),
+        ];
+        for (k, v) in sim_times {
+            if v > MAX_SIM_TIME {
+                return Err(format!(
+                    "{k} = {v} s is beyond any run's simulated time ({MAX_SIM_TIME:e} s)"
+                ));
+            }
+        }
+        if !(self.mass_initial.is_finite() && self.mass_initial > 0.0) {
+            return Err(format!(
+                "mass_initial = {} must be finite and > 0",
+                self.mass_initial
+            ));
+        }
+        if let Some(t) = self.t_open {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(format!("t_open = {t} must be finite and >= 0"));
+            }
+        }
+        if let Some((k, _)) = self
+            .discharge
+            .iter()
+            .enumerate()
+            .find(|(_, (t, m))| !(t.is_finite() && m.is_finite()))
+        {
+            return Err(format!("discharge[{k}] is not finite"));
+        }
+        if let Some(c) = self.calm_since {
+            if !c.is_finite() {
+                return Err(format!("calm_since = {c} is not finite"));
+            }
+        }
+        if !(self.plate_impulse.0.is_finite() && self.plate_impulse.1.is_finite()) {
+            return Err("plate_impulse is not finite".into());
+        }
+        Ok(())
+    }
+}
+
+/// Where a run's wall time went, s (all segments of a resumed run): each finished stage, the
+/// stage in progress, and inside them the particle frames (fields, HDF5 write, stream
+/// widths), checkpoints and snapshot figures.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub(super) struct WallSplit {
+    pub(super) stages: Vec<(String, f64)>,
+    pub(super) stage_now: f64,
+    pub(super) output: f64,
+    pub(super) checkpoint: f64,
+    pub(super) snapshots: f64,
+}
+
+/// Simulated times a checkpoint may hold, s: beyond 10^9 s a step of 10^-7 s rounds away
+/// (f64 resolves 2.2e-16 relative), so no run of the solver reaches it.
+const MAX_SIM_TIME: f64 = 1e9;
+
+/// Move `next` along its grid `next + k dt` to the first point after `t` (the bookkeeping of
+/// samples, frames and checkpoints). The same additions as a step-by-step catch-up when
+/// `next` is a few intervals behind; a jump when it is far behind (a resumed state), so the
+/// cost does not grow with the gap.
+pub(super) fn catch_up(next: &mut f64, t: f64, dt: f64) {
+    let behind = (t + 1e-12 - *next) / dt;
+    if behind > 1e3 {
+        *next += (behind.floor() - 1.0) * dt;
+    }
+    while *next <= t + 1e-12 {
+        let before = *next;
+        *next += dt;
+        if *next == before {
+            // dt below the resolution of `next`: nothing later on this grid is reachable.
+            *next = f64::INFINITY;
+        }
+    }
+}
+
+/// A solver error inside the stage loop: a watchdog stop saves its last good state as
+/// `OUT/failure-checkpoint.json` (a run checkpoint: the runner's state with the solver's
+/// checkpoint of the start of the failing step) and a `summary.json` with the diagnosis;
+/// other errors pass through.
+pub(super) fn save_failure(out: &Path, rs: &RunState, scene: &str, e: SphError) -> RunError {
+    let SphError::Unstable {
+        diagnosis,
+        checkpoint,
+    } = e
+    else {
+        return e.into();
+    };
+    let path = out.join("failure-checkpoint.json");
+    let mut st = rs.clone();
+    st.solver = *checkpoint;
+    if let Err(w) = write_json(&path, &st) {
+        return w;
+    }
+    let summary = json!({
+        "scene": scene,
+        "failure": {
+            "diagnosis": &*diagnosis,
+            "message": diagnosis.to_string(),
+            "checkpoint": path.display().to_string(),
+        },
+        "provenance": {"overrides": rs.overrides, "code_version": crate::code_version()},
+    });
+    if let Err(w) = write_json(&out.join("summary.json"), &summary) {
+        return w;
+    }
+    RunError::Unstable {
+        diagnosis,
+        checkpoint: path,
+    }
+}
