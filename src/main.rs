@@ -298,8 +298,8 @@ fn main() {
                 progress_every,
                 interrupt: Some(interrupt),
             };
-            grainsph::scene::run::run(&opts)
-                .map(|s| println!("{}", grainsph::scene::run::report(&s)))
+            grainsph::scene::run::run_scene(&opts)
+                .map(|o| println!("{}", o.report()))
                 .map_err(Into::into)
         })(),
         Cmd::Compare { runs, out, title } => grainsph::scene::run::compare(&runs, &out, &title)

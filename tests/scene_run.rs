@@ -769,3 +769,62 @@ fn a_resumed_run_writes_the_uninterrupted_summary_and_series() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// The typed summary: a `summary.json` written by a real short run reads into `Summary`
+/// (through `SummaryFile`, as the sweep reads it) and writes back the same JSON value; the
+/// run's own `Outcome` is that summary. A slit scene (stream, discharge, repose angles), a
+/// plate scene (pile) and a released block (heaps), so every optional section is present in
+/// one of them.
+#[test]
+fn a_written_summary_reads_back_as_the_typed_summary() {
+    use grainsph::scene::run::{run_scene, Outcome};
+    use grainsph::scene::summary::{Summary, SummaryFile};
+    let cases: [(&str, &[&str], &str); 3] = [
+        (
+            "hopper-preview.toml",
+            &[
+                "stages.settle.duration=\"5 ms\"",
+                "stages.discharge.duration=\"30 ms\"",
+            ],
+            "discharge",
+        ),
+        (
+            "pile-preview.toml",
+            &["stages.pour.t_end=\"20 ms\""],
+            "pile",
+        ),
+        (
+            "heap-2d.toml",
+            &[
+                "resolution.h0=\"5 mm\"",
+                "stages.settle.duration=\"1 ms\"",
+                "stages.release.duration=\"5 ms\"",
+            ],
+            "heaps",
+        ),
+    ];
+    for (name, set, section) in cases {
+        let out = tmp(&format!("typed-{name}"));
+        let o = run_scene(&opts(&root().join("examples").join(name), &out, set))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let Outcome::Finished(ran) = o else {
+            panic!("{name}: the run stopped early")
+        };
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let written: Value = serde_json::from_str(&text).unwrap();
+        assert!(written.get(section).is_some(), "{name}: no {section}");
+        let typed = Summary::from_value(written.clone())
+            .unwrap_or_else(|e| panic!("{name}: not a Summary: {e}"));
+        assert_eq!(
+            typed.to_value(),
+            written,
+            "{name}: the round trip changed the JSON"
+        );
+        assert_eq!(ran.to_value(), written, "{name}");
+        match SummaryFile::read(&out).unwrap() {
+            SummaryFile::Finished(s) => assert_eq!(*s, typed, "{name}"),
+            SummaryFile::Failed(_) => panic!("{name}: read as a failure"),
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}

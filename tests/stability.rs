@@ -3,6 +3,7 @@
 //! a quiet block completes with exact mass balance and no energy gain.
 
 use grainsph::scene::run::{run, RunError, RunOptions};
+use grainsph::scene::summary::SummaryFile;
 use grainsph::sph::{Checkpoint, Quantity};
 use grainsph::sweep::stability::{run_cell, CellSpec, Change, ENERGY_TOLERANCE};
 use std::path::PathBuf;
@@ -98,6 +99,12 @@ fn runner_saves_the_failure_checkpoint_with_the_diagnosis() {
         checkpoint.display().to_string()
     );
     assert_eq!(summary["failure"]["diagnosis"]["quantity"], "Speed");
+    // The typed reading (the sweep's) gives the same diagnosis and writes the same JSON.
+    let SummaryFile::Failed(typed) = SummaryFile::read(&out).unwrap() else {
+        panic!("summary.json of a stopped run must read as a failure")
+    };
+    assert_eq!(typed.failure.diagnosis, *diagnosis);
+    assert_eq!(typed.to_value(), summary);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -3,15 +3,18 @@
 use super::{linear_fit, MeasureError};
 
 /// Steady discharge rate and the window it was fitted over.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DischargeRate {
     /// Mass flow rate, kg/s.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub rate_kg_per_s: f64,
     /// Standard error of the rate, kg/s.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub stderr_kg_per_s: f64,
     /// Time window of the fit, s.
     pub window_s: (f64, f64),
     /// R^2 of the linear fit: close to 1 when the flow really is steady in the window.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub r2: f64,
 }
 

@@ -16,6 +16,14 @@ pub use pile::{plate_stress_profile, PlateProfile, StressBin};
 pub use repose::{free_surface, heap_flanks, repose_angle, ReposeAngle, SurfacePoint};
 pub use stream::{mean_stream, stream_width, StreamSlice};
 
+/// Reads an f64 field as serde_json writes it: a non-finite value is written as `null` (JSON
+/// has no NaN) and read back as NaN. For `#[serde(deserialize_with = "f64_or_nan")]` on the
+/// fields of the measurements' results, which `summary.json` carries.
+pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    use serde::Deserialize;
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// Errors from a measurement that has too little data to mean anything.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MeasureError {

@@ -3,36 +3,47 @@
 use super::MeasureError;
 
 /// One annular bin of the plate-stress profile.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StressBin {
     /// Bin centre radius, m.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub r: f64,
     /// Mean normal stress on the annulus, Pa (compression positive).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub sigma: f64,
     /// r / R (R the pile base radius).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub r_over_r: f64,
     /// sigma / (rho_ba g H).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub sigma_norm: f64,
 }
 
 /// Plate-stress profile with the pile's geometry and mass balance.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PlateProfile {
     /// Annular bins from the centre out.
     pub bins: Vec<StressBin>,
     /// Total normal force on the plate, N (area integral of the stress).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub plate_force_n: f64,
     /// Weight of the material on the plate, N.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub weight_n: f64,
     /// (plate force - weight) / weight: exact statics gives 0.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub balance_rel_error: f64,
     /// Pile height H, m.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub height_m: f64,
     /// Pile base radius R, m.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub base_radius_m: f64,
     /// Mean bulk density of the pile rho_ba, kg/m^3.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub mean_density: f64,
     /// Area mean of the stress over the base disc divided by rho_ba g H: 1/3 for a cone.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub mean_stress_norm: f64,
 }
 

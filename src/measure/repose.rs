@@ -12,19 +12,23 @@ pub struct SurfacePoint {
 }
 
 /// Angle of repose fitted to a heap flank.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ReposeAngle {
     /// Angle from the horizontal, degrees (always >= 0).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub angle_deg: f64,
     /// One-sigma uncertainty of the angle from the slope's standard error, degrees.
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub stderr_deg: f64,
     /// Fitted slope dz/dx (signed: the flank's direction).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub slope: f64,
     /// Horizontal window actually fitted, m.
     pub x_range: (f64, f64),
     /// Number of surface points in the fit.
     pub points: usize,
     /// R^2 of the straight-line fit (a curved flank shows as a low value).
+    #[serde(deserialize_with = "super::f64_or_nan")]
     pub r2: f64,
 }
 

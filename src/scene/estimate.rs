@@ -14,17 +14,21 @@ pub const HARD_MAX_IPS: f64 = 1e9;
 pub const MAX_STEPS: f64 = 1e8;
 
 /// The estimate (every figure an order of magnitude, not a promise).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Estimate {
     /// IPs of the initial fills.
+    #[serde(deserialize_with = "crate::measure::f64_or_nan")]
     pub ips_initial: f64,
     /// IPs once every pour has run (outflow not subtracted).
+    #[serde(deserialize_with = "crate::measure::f64_or_nan")]
     pub ips_max: f64,
     /// Memory at `ips_max`, bytes.
+    #[serde(deserialize_with = "crate::measure::f64_or_nan")]
     pub memory_bytes: f64,
     /// Simulated time the stages allow (None: a stage has no cap), s.
     pub sim_time_s: Option<f64>,
     /// Time step: the fixed one, or the acoustic bound at the initial density, s.
+    #[serde(deserialize_with = "crate::measure::f64_or_nan")]
     pub dt_s: f64,
     /// Whether `dt_s` is the scene's fixed step.
     pub dt_fixed: bool,

@@ -7,6 +7,7 @@ pub mod estimate;
 pub mod presets;
 pub mod run;
 pub mod schema;
+pub mod summary;
 pub mod units;
 mod validate;
 

@@ -1,9 +1,10 @@
-//! What a sweep measures per variant (from the runner's `summary.json` and `discharge.csv`),
+//! What a sweep measures per variant (from the runner's typed `summary.json`,
+//! [`crate::scene::summary::Summary`], and its `discharge.csv`),
 //! the errors against the finest variant and experiment, the orders, and the tables.
 
 use super::order::{fit_against_finest, three_level, ThreeLevel};
 use super::{is_unset, Row};
-use serde_json::Value;
+use crate::scene::summary::{FlankFit, ReposeAngles, Summary};
 use std::path::Path;
 
 /// Measured figures of one successful variant.
@@ -48,19 +49,20 @@ pub struct Metrics {
     pub plate_balance_rel: Option<f64>,
 }
 
-fn f(v: &Value) -> Option<f64> {
-    v.as_f64().filter(|x| x.is_finite())
+/// A finite number, or None.
+fn fin(x: f64) -> Option<f64> {
+    Some(x).filter(|x| x.is_finite())
 }
 
 impl Metrics {
     /// Read the figures from a run summary; `dir` holds its `discharge.csv`.
-    pub fn from_summary(s: &Value, dir: &Path) -> Metrics {
-        let wall = f(&s["wall_time_s"]).unwrap_or(0.0);
-        let steps = s["steps"].as_u64().unwrap_or(0);
-        let sim = f(&s["sim_time_s"]).unwrap_or(0.0);
-        let m = &s["mass_kg"];
-        let total = f(&m["initial"]).unwrap_or(0.0) + f(&m["poured"]).unwrap_or(0.0);
-        let t_open = f(&s["gate_opened_at_s"]);
+    pub fn from_summary(s: &Summary, dir: &Path) -> Metrics {
+        let wall = fin(s.wall_time_s).unwrap_or(0.0);
+        let steps = s.steps;
+        let sim = fin(s.sim_time_s).unwrap_or(0.0);
+        let m = &s.mass_kg;
+        let total = fin(m.initial).unwrap_or(0.0) + fin(m.poured).unwrap_or(0.0);
+        let t_open = s.gate_opened_at_s.and_then(fin);
         let mut curve = vec![];
         if let (Some(t0), Ok(text)) = (t_open, std::fs::read_to_string(dir.join("discharge.csv"))) {
             let mut m_open = None;
@@ -74,38 +76,41 @@ impl Metrics {
                 }
             }
         }
-        let ra = &s["repose_angles_deg"];
-        let prof: Vec<f64> = s["pile"]["profile"]["bins"]
-            .as_array()
-            .map(|b| b.iter().filter_map(|x| f(&x["sigma_norm"])).collect())
+        let ra = s.repose_angles_deg.as_ref();
+        let flank = |f: fn(&ReposeAngles) -> &FlankFit| {
+            ra.and_then(|a| f(a).fit()).and_then(|a| fin(a.angle_deg))
+        };
+        let pile = s.pile.as_ref();
+        let prof: Vec<f64> = pile
+            .and_then(|p| p.profile.as_ref())
+            .map(|p| p.bins.iter().filter_map(|b| fin(b.sigma_norm)).collect())
             .unwrap_or_default();
         Metrics {
             wall_s: wall,
             steps,
             // IPs in the fills plus the IPs poured (masses are m0 times counts).
-            particles: (total / f(&s["m0_kg"]).unwrap_or(f64::INFINITY)).round() as u64,
-            particle_steps: f(&s["particle_steps_per_s"]).unwrap_or(0.0) * wall,
-            particle_evals: f(&s["law"]["clamps"]["evaluations"]).unwrap_or(0.0),
+            particles: (total / fin(s.m0_kg).unwrap_or(f64::INFINITY)).round() as u64,
+            particle_steps: fin(s.particle_steps_per_s).unwrap_or(0.0) * wall,
+            particle_evals: s.law.clamps.evaluations as f64,
             mean_dt_s: if steps > 0 {
                 sim / steps as f64
             } else {
                 f64::NAN
             },
-            h0_m: f(&s["h0_m"]).unwrap_or(f64::NAN),
-            ip_mass_kg: f(&s["m0_kg"]).unwrap_or(0.0),
-            mass_balance_rel: f(&m["balance_error"]).unwrap_or(f64::NAN) / total.max(1e-300),
-            discharge_rate: f(&s["discharge_rate_kg_per_s"]),
-            discharged_kg: f(&s["discharge"]["discharged_kg"]),
+            h0_m: fin(s.h0_m).unwrap_or(f64::NAN),
+            ip_mass_kg: fin(s.m0_kg).unwrap_or(0.0),
+            mass_balance_rel: fin(m.balance_error).unwrap_or(f64::NAN) / total.max(1e-300),
+            discharge_rate: s.discharge_rate_kg_per_s.and_then(fin),
+            discharged_kg: s.discharge.as_ref().and_then(|d| fin(d.discharged_kg)),
             discharge_curve: curve,
-            repose_hopper: [
-                f(&ra["hopper_left"]["angle_deg"]),
-                f(&ra["hopper_right"]["angle_deg"]),
-            ],
-            repose_bin: f(&ra["bin"]["angle_deg"]),
-            pile_height: f(&s["pile"]["height_m"]),
-            pile_radius: f(&s["pile"]["base_radius_m"]),
+            repose_hopper: [flank(|a| &a.hopper_left), flank(|a| &a.hopper_right)],
+            repose_bin: ra.and_then(|a| a.bin).and_then(|b| fin(b.angle_deg)),
+            pile_height: pile.and_then(|p| fin(p.height_m)),
+            pile_radius: pile.and_then(|p| fin(p.base_radius_m)),
             plate_profile: prof,
-            plate_balance_rel: f(&s["pile"]["mass_balance"]["rel_error"]),
+            plate_balance_rel: pile
+                .and_then(|p| p.mass_balance.as_ref())
+                .and_then(|m| fin(m.rel_error)),
         }
     }
 

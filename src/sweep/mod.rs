@@ -1,7 +1,7 @@
 //! Parameter sweeps (`grainsph sweep`) and the stability map (`grainsph stability`).
 //!
 //! A sweep runs the Cartesian product of `--vary KEY=V1,V2,...` lists over a scene, each
-//! variant through the ordinary scene runner ([`crate::scene::run::run`]) with the variant's
+//! variant through the ordinary scene runner ([`crate::scene::run::run_scene`]) with the variant's
 //! values as `--set` overrides, in `OUTDIR/<variant>/`. It then compares every variant with
 //! the finest one ([`finest`]) and with experiment, writes `sweep.csv`, `sweep.md`,
 //! `sweep.json`, a Pareto figure (error against cost) and the observed orders of
@@ -12,7 +12,8 @@ pub mod order;
 pub mod plots;
 pub mod stability;
 
-use crate::scene::run::{run, RunError, RunOptions};
+use crate::scene::run::{run_scene, Outcome, RunError, RunOptions};
+use crate::scene::summary::SummaryFile;
 use metrics::Metrics;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -288,32 +289,21 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         ));
     }
     if opts.reuse {
-        if let Some(s) = read_summary(&dir) {
-            let same = s["provenance"]["overrides"]
-                .as_array()
-                .map(|a| {
-                    a.iter()
-                        .filter_map(|x| x.as_str())
-                        .eq(overrides.iter().map(|s| s.as_str()))
-                })
-                .unwrap_or(false);
-            if same && s.get("failure").is_none() && s.get("steps").is_some() {
+        // A summary this runner cannot read (another version's, or none) is run again.
+        match SummaryFile::read(&dir) {
+            Ok(SummaryFile::Finished(s)) if s.provenance.overrides == overrides => {
                 row.metrics = Some(Metrics::from_summary(&s, &dir));
                 return row;
             }
-            if same {
-                if let Some(f) = s.get("failure") {
-                    // The solver is deterministic: a re-run would stop at the same step.
-                    row.status = "unstable".into();
-                    row.diagnosis = format!(
-                        "{}: {}",
-                        f["diagnosis"]["quantity"].as_str().unwrap_or("?"),
-                        f["message"].as_str().unwrap_or("")
-                    );
-                    row.failure_checkpoint = f["checkpoint"].as_str().map(|c| c.to_string());
-                    return row;
-                }
+            Ok(SummaryFile::Failed(s)) if s.provenance.overrides == overrides => {
+                // The solver is deterministic: a re-run would stop at the same step.
+                let f = &s.failure;
+                row.status = "unstable".into();
+                row.diagnosis = format!("{:?}: {}", f.diagnosis.quantity, f.message);
+                row.failure_checkpoint = Some(f.checkpoint.clone());
+                return row;
             }
+            _ => {}
         }
     }
     let ro = RunOptions {
@@ -335,9 +325,15 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         .num_threads(threads)
         .build()
         .map_err(|e| e.to_string())
-        .map(|pool| pool.install(|| run(&ro)));
+        .map(|pool| pool.install(|| run_scene(&ro)));
     match res {
-        Ok(Ok(summary)) => row.metrics = Some(Metrics::from_summary(&summary, &dir)),
+        Ok(Ok(Outcome::Finished(summary))) => {
+            row.metrics = Some(Metrics::from_summary(&summary, &dir))
+        }
+        Ok(Ok(Outcome::Stopped { time_s, .. })) => {
+            row.status = "error".into();
+            row.diagnosis = format!("stopped at t = {time_s} s");
+        }
         Ok(Err(RunError::Unstable {
             diagnosis,
             checkpoint,
@@ -356,11 +352,6 @@ fn run_variant(opts: &SweepOptions, v: &Variant, threads: usize) -> Row {
         }
     }
     row
-}
-
-fn read_summary(dir: &Path) -> Option<Value> {
-    let t = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    serde_json::from_str(&t).ok()
 }
 
 /// The integrator's order of accuracy (for choosing the finest variant).

@@ -1,9 +1,11 @@
-//! Figures of a run: snapshots (and their panel data), and `compare` of several runs'
+//! Figures of a run: snapshots (and their panel data), the discharge, the free surface and
+//! repose lines, a released block's heap, the plate stress; and `compare` of several runs'
 //! snapshots.
 
 use super::{io, write_json, RunError};
 use crate::law::AnyLaw;
-use crate::plot::{self, Segment};
+use crate::measure::{self, MeasureError};
+use crate::plot::{self, Segment, Series};
 use crate::scene::schema::*;
 use crate::sph::{Boundaries, Solver, WallExtent};
 use std::path::{Path, PathBuf};
@@ -108,4 +110,202 @@ pub fn compare(dirs: &[PathBuf], out: &Path, title: &str) -> Result<PathBuf, Run
     }
     plot::snapshot_grid(out, title, &rows, 50)?;
     Ok(out.to_path_buf())
+}
+
+/// A named flank fit and the surface it was fitted on (the hopper's repose figure).
+pub(super) type NamedFit<'a> = (
+    &'static str,
+    Result<measure::ReposeAngle, MeasureError>,
+    &'a Vec<measure::SurfacePoint>,
+);
+
+/// `discharge.png`: the mass discharged since the gate opened; `hist` is (time since
+/// opening, discharged mass) and `m_at_open` the mass discharged at the opening, kg.
+pub(super) fn discharge(path: &Path, hist: &[(f64, f64)], m_at_open: f64) -> Result<(), RunError> {
+    plot::line_plot(
+        path,
+        "discharged mass",
+        "time since gate opening [s]",
+        "mass [kg]",
+        &[Series {
+            label: "discharged",
+            points: &hist
+                .iter()
+                .map(|&(t, m)| (t, m - m_at_open))
+                .collect::<Vec<_>>(),
+            markers: false,
+            colour: None,
+        }],
+    )?;
+    Ok(())
+}
+
+/// `free-surface.png`: the hopper's and the bin's free surfaces with the fitted repose lines.
+pub(super) fn free_surface(
+    path: &Path,
+    s_hop: &[measure::SurfacePoint],
+    s_bin: &[measure::SurfacePoint],
+    fits: &[NamedFit],
+) -> Result<(), RunError> {
+    let sh: Vec<(f64, f64)> = s_hop.iter().map(|p| (p.x * 1e3, p.z * 1e3)).collect();
+    let sb: Vec<(f64, f64)> = s_bin.iter().map(|p| (p.x * 1e3, p.z * 1e3)).collect();
+    let mut lines: Vec<(String, Vec<(f64, f64)>)> = vec![];
+    for (name, fit, surf) in fits {
+        if let Ok(a) = fit {
+            // The fitted line through the mean of the fitted points.
+            let pts: Vec<&measure::SurfacePoint> = surf
+                .iter()
+                .filter(|p| p.x >= a.x_range.0 && p.x <= a.x_range.1)
+                .collect();
+            let mx = pts.iter().map(|p| p.x).sum::<f64>() / pts.len().max(1) as f64;
+            let mz = pts.iter().map(|p| p.z).sum::<f64>() / pts.len().max(1) as f64;
+            let line = [a.x_range.0, a.x_range.1]
+                .iter()
+                .map(|&x| (x * 1e3, (mz + a.slope * (x - mx)) * 1e3))
+                .collect();
+            lines.push((
+                format!("{name} {:.1}±{:.1}°", a.angle_deg, a.stderr_deg),
+                line,
+            ));
+        }
+    }
+    let mut series_v = vec![
+        Series {
+            label: "hopper surface",
+            points: &sh,
+            markers: true,
+            colour: None,
+        },
+        Series {
+            label: "bin surface",
+            points: &sb,
+            markers: true,
+            colour: None,
+        },
+    ];
+    for (l, pts) in &lines {
+        series_v.push(Series {
+            label: l,
+            points: pts,
+            markers: false,
+            colour: None,
+        });
+    }
+    plot::line_plot_with(
+        path,
+        "free surface and repose lines",
+        "x [mm]",
+        "z [mm]",
+        &series_v,
+        true,
+    )?;
+    Ok(())
+}
+
+/// `heap-NAME.png`: the released block's heap surface above the floor at `z_floor` (m) and
+/// its two flank fits.
+pub(super) fn heap(
+    path: &Path,
+    gname: &str,
+    surf: &[measure::SurfacePoint],
+    z_floor: f64,
+    l: &measure::ReposeAngle,
+    r: &measure::ReposeAngle,
+) -> Result<(), RunError> {
+    let sp: Vec<(f64, f64)> = surf
+        .iter()
+        .map(|q| (q.x * 1e3, (q.z - z_floor) * 1e3))
+        .collect();
+    let line = |fit: &measure::ReposeAngle| -> Vec<(f64, f64)> {
+        let sel: Vec<&measure::SurfacePoint> = surf
+            .iter()
+            .filter(|q| q.x >= fit.x_range.0 && q.x <= fit.x_range.1)
+            .collect();
+        let n = sel.len().max(1) as f64;
+        let mx = sel.iter().map(|q| q.x).sum::<f64>() / n;
+        let mz = sel.iter().map(|q| q.z - z_floor).sum::<f64>() / n;
+        [fit.x_range.0, fit.x_range.1]
+            .iter()
+            .map(|&x| (x * 1e3, (mz + fit.slope * (x - mx)) * 1e3))
+            .collect()
+    };
+    let (ll, lr) = (line(l), line(r));
+    let (tl, tr) = (
+        format!("left {:.1}±{:.1}°", l.angle_deg, l.stderr_deg),
+        format!("right {:.1}±{:.1}°", r.angle_deg, r.stderr_deg),
+    );
+    plot::line_plot_with(
+        path,
+        &format!("heap on {gname}: surface and flank fits"),
+        "x [mm]",
+        "z [mm]",
+        &[
+            Series {
+                label: "surface",
+                points: &sp,
+                markers: true,
+                colour: None,
+            },
+            Series {
+                label: &tl,
+                points: &ll,
+                markers: false,
+                colour: None,
+            },
+            Series {
+                label: &tr,
+                points: &lr,
+                markers: false,
+                colour: None,
+            },
+        ],
+        true,
+    )?;
+    Ok(())
+}
+
+/// `plate-stress.png`: sigma / (rho_ba g H) against r / R (Fig. 6 style) with the cone's
+/// references.
+pub(super) fn plate_stress(path: &Path, pr: &measure::PlateProfile) -> Result<(), RunError> {
+    let pts: Vec<(f64, f64)> = pr.bins.iter().map(|b| (b.r_over_r, b.sigma_norm)).collect();
+    // The references of Fig. 6: a cone of the same H and R carrying its
+    // weight by vertical columns, 1 - r/R, whose area mean is 1/3 (any cone's,
+    // whatever its stress distribution: the mass balance).
+    let column = [(0.0, 1.0), (1.0, 0.0)];
+    let third = [(0.0, 1.0 / 3.0), (1.0, 1.0 / 3.0)];
+    let mean = [(0.0, pr.mean_stress_norm), (1.0, pr.mean_stress_norm)];
+    let mean_label = format!("SPH area mean {:.2}", pr.mean_stress_norm);
+    plot::line_plot(
+        path,
+        "normal stress on the plate",
+        "r / R",
+        "sigma / (rho_ba g H)",
+        &[
+            Series {
+                label: "SPH",
+                points: &pts,
+                markers: true,
+                colour: None,
+            },
+            Series {
+                label: &mean_label,
+                points: &mean,
+                markers: false,
+                colour: None,
+            },
+            Series {
+                label: "cone, vertical columns: 1 - r/R",
+                points: &column,
+                markers: false,
+                colour: None,
+            },
+            Series {
+                label: "cone area mean rho_ba g H / 3",
+                points: &third,
+                markers: false,
+                colour: None,
+            },
+        ],
+    )?;
+    Ok(())
 }

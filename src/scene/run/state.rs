@@ -5,8 +5,9 @@ use super::{write_json, RunError};
 use crate::measure;
 use crate::scene::build::Pour;
 use crate::scene::schema::*;
+use crate::scene::summary::{Failure, FailureProvenance, FailureSummary};
 use crate::sph::{Checkpoint, SphError};
-use serde_json::{json, Value};
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// State of the runner beyond the solver's, checkpointed with it.
@@ -206,16 +207,19 @@ pub(super) fn save_failure(out: &Path, rs: &RunState, scene: &str, e: SphError) 
     if let Err(w) = write_json(&path, &st) {
         return w;
     }
-    let summary = json!({
-        "scene": scene,
-        "failure": {
-            "diagnosis": &*diagnosis,
-            "message": diagnosis.to_string(),
-            "checkpoint": path.display().to_string(),
+    let summary = FailureSummary {
+        scene: scene.to_string(),
+        failure: Failure {
+            message: diagnosis.to_string(),
+            diagnosis: (*diagnosis).clone(),
+            checkpoint: path.display().to_string(),
         },
-        "provenance": {"overrides": rs.overrides, "code_version": crate::code_version()},
-    });
-    if let Err(w) = write_json(&out.join("summary.json"), &summary) {
+        provenance: FailureProvenance {
+            overrides: rs.overrides.clone(),
+            code_version: crate::code_version(),
+        },
+    };
+    if let Err(w) = write_json(&out.join("summary.json"), &summary.to_value()) {
         return w;
     }
     RunError::Unstable {
