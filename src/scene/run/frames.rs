@@ -1,10 +1,14 @@
-//! Particle frames for the HDF5 + XDMF series, and the discharge samples.
+//! The HDF5 + XDMF particle series (opened or reopened per segment), its frames, and the
+//! discharge samples.
 
+use super::state::RunState;
+use super::RunError;
 use crate::law::ConstitutiveLaw;
 use crate::output::particles::{Frame, SeriesWriter};
 use crate::output::OutputError;
 use crate::sph::Solver;
 use nalgebra::Matrix3;
+use std::path::{Path, PathBuf};
 
 /// The requested fields of the current state, for the particle series.
 pub(super) fn frame_fields<L: ConstitutiveLaw>(
@@ -171,4 +175,45 @@ pub(super) fn discharged_mass<L: ConstitutiveLaw>(
         Some(z) => m0 * s.particles().x.iter().filter(|x| x.z < z).count() as f64 + s.mass_out(),
         None => s.mass_out(),
     }
+}
+
+/// The particle series `OUT/NAME.h5` of this segment (and the path without extension):
+/// `provenance` is its root attribute (JSON); `t_now` the segment's start, s.
+pub(super) fn open_series(
+    out: &Path,
+    name: &str,
+    rs: &mut RunState,
+    provenance: &str,
+    quiet: bool,
+    t_now: f64,
+) -> Result<(SeriesWriter, PathBuf), RunError> {
+    // One series per run: a resumed run appends to it from the checkpoint's frame count
+    // (frames written after the checkpoint, by a run killed later, are dropped). A series
+    // that is gone, or a checkpoint that does not count frames, starts a new segment file.
+    let mut base = out.join(name);
+    let reopened = match rs.frames_written {
+        Some(n) if rs.segment > 0 && base.with_extension("h5").exists() => {
+            Some(SeriesWriter::reopen(&base, n)?)
+        }
+        _ => None,
+    };
+    let series = match reopened {
+        Some(s) => s,
+        None => {
+            if rs.segment > 0 {
+                base = out.join(format!("{}-resume{}", name, rs.segment));
+                if !quiet {
+                    eprintln!(
+                        "note: {} is not this run's series to append to: frames from t = {:.6} s go to {}",
+                        out.join(name).with_extension("h5").display(),
+                        t_now,
+                        base.with_extension("h5").display()
+                    );
+                }
+            }
+            rs.frames_written = Some(0);
+            SeriesWriter::create(&base, provenance)?
+        }
+    };
+    Ok((series, base))
 }

@@ -8,9 +8,11 @@
 //! checkpoint, the summary. The parts, by concern:
 //! - `setup.rs`: particles (lattice fills, geostatic layers), pours, law, settings, estimate;
 //! - `walls.rs`: walls from the geometry; the slit floor and plate the measurements use;
-//! - `state.rs`: the runner's checkpointed state, its checks on resume, the failure checkpoint;
+//! - `state.rs`: the runner's checkpointed state: a new run's start, reading and checking it
+//!   on resume (with the air coupling's state), the failure checkpoint;
 //! - `stages.rs`: the stage loop (gates, end conditions, steps, pours, outputs, checkpoints);
-//! - `frames.rs`: particle frames for the series, discharge samples;
+//! - `frames.rs`: the particle series (created, or reopened on resume) and its frames,
+//!   discharge samples;
 //! - `measure.rs`: the end measurements (discharge, stream, repose, heaps, pile);
 //! - `summary.rs`: the [`Summary`] from the end state;
 //! - `figures.rs`: snapshots, the measurements' figures, [`compare`].
@@ -32,15 +34,14 @@ pub use super::summary::Summary;
 use super::SceneError;
 use crate::law::file::{sha256_file, sha256_hex, LawFileError};
 use crate::law::AnyLaw;
-use crate::output::particles::SeriesWriter;
 use crate::output::OutputError;
 use crate::plot::PlotError;
-use crate::sph::{Solver, SphError};
+use crate::sph::SphError;
+use frames::open_series;
 use nalgebra::Vector3;
 use serde_json::{json, Value};
-use setup::rho_of_pour;
 use stages::{run_stages, LoopEnd, StageCtx};
-use state::{RunState, WallSplit};
+use state::{read_checkpoint, start};
 use std::path::{Path, PathBuf};
 use summary::{summarize, SummaryCtx};
 use walls::slit_of;
@@ -221,14 +222,8 @@ pub fn run(opts: &RunOptions) -> Result<Value, RunError> {
 pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
     let out = &opts.out;
     let ck_path = out.join("checkpoint.json");
-    let resumed: Option<RunState> = if opts.resume {
-        let text = std::fs::read_to_string(&ck_path).map_err(io(&ck_path))?;
-        Some(
-            serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
-                path: ck_path.clone(),
-                msg: format!("not a grainsph run checkpoint: {e}"),
-            })?,
-        )
+    let resumed = if opts.resume {
+        Some(read_checkpoint(&ck_path)?)
     } else {
         None
     };
@@ -289,151 +284,20 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
     let h0 = st.h0;
     let wall_start = std::time::Instant::now();
 
-    if let Some(r) = &resumed {
-        r.check(&scene, st.pours.len())
-            .and_then(|_| r.solver.check(st.boundaries.walls.len()))
-            .map_err(|msg| RunError::Checkpoint {
-                path: ck_path.clone(),
-                msg: format!("{msg}: not a checkpoint of this scene's run"),
-            })?;
-    }
-    let (mut solver, mut rs) = match resumed {
-        Some(r) => {
-            let s = Solver::from_checkpoint(
-                r.solver.clone(),
-                st.law,
-                st.boundaries.clone(),
-                st.settings.clone(),
-            )?;
-            let mut r = r;
-            r.segment += 1;
-            (s, r)
-        }
-        None => {
-            let mut pours = st.pours.clone();
-            let mut particles = st.particles.clone();
-            let mut t_start = 0.0;
-            if particles.is_empty() {
-                // The solver needs a particle to start: begin at the first pour entry.
-                let (t1, k) = pours
-                    .iter()
-                    .enumerate()
-                    // (A hair past the entry time, so that floor() in `due` counts the first IP.)
-                    .map(|(k, (_, p))| ((p.window.0 + p.m0 / p.mass_rate) * (1.0 + 1e-12), k))
-                    .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a });
-                for (x, v) in pours[k].1.emit(t1) {
-                    particles.push(
-                        Vector3::from(x),
-                        Vector3::from(v),
-                        rho_of_pour(&scene, &pours[k].0),
-                    );
-                }
-                t_start = t1;
-            }
-            let mass_initial = particles.total_mass(m0);
-            let mut s = Solver::new(
-                particles,
-                st.law,
-                st.boundaries.clone(),
-                st.settings.clone(),
-            )?;
-            if t_start > 0.0 {
-                let mut ck = s.checkpoint();
-                ck.time = t_start;
-                s = Solver::from_checkpoint(
-                    ck,
-                    st.law,
-                    st.boundaries.clone(),
-                    st.settings.clone(),
-                )?;
-            }
-            let rs = RunState {
-                scene_path: scene_path.clone(),
-                overrides: overrides.clone(),
-                scene_sha256: scene_sha.clone(),
-                solver: s.checkpoint(),
-                pours,
-                stage: 0,
-                stage_started: false,
-                stage_t0: t_start,
-                armed: false,
-                calm_since: None,
-                t_open: None,
-                discharge: vec![],
-                next_sample: t_start,
-                next_output: t_start,
-                next_checkpoint: scene
-                    .output
-                    .checkpoint_interval
-                    .map(|c| t_start + c.si)
-                    .unwrap_or(f64::MAX),
-                snapshots_done: vec![false; scene.output.snapshots.len()],
-                stage_ends: vec![],
-                wall_time_before: 0.0,
-                segment: 0,
-                mass_initial,
-                particle_steps: 0.0,
-                plate_impulse: (0.0, 0.0),
-                air: None,
-                stream_frames: vec![],
-                figures: vec![],
-                wall_split: WallSplit::default(),
-                frames_written: Some(0),
-            };
-            (s, rs)
-        }
-    };
-
-    // Air (only when the scene asks): the gas starts at rest, or from the checkpoint's state.
-    if let Some(mut c) =
-        crate::air::AirCoupling::for_scene(&scene).map_err(|e| RunError::Unsupported {
-            key: "air".into(),
-            msg: e.to_string(),
-        })?
-    {
-        if let Some(v) = rs.air.take() {
-            let bad = |msg: String| RunError::Checkpoint {
-                path: ck_path.clone(),
-                msg,
-            };
-            let st = serde_json::from_value(v).map_err(|e| bad(format!("air state: {e}")))?;
-            c.restore(st).map_err(|e| bad(e.to_string()))?;
-        }
-        solver.set_coupling(Box::new(c));
-    }
+    let (mut solver, mut rs) = start(&st, resumed, &scene_path, &overrides, &scene_sha, &ck_path)?;
     let provenance = json!({
         "scene": scene_path.display().to_string(), "scene_sha256": scene_sha,
         "overrides": overrides, "law": st.loaded.law_path.display().to_string(),
         "law_sha256": law_sha, "code_version": crate::code_version(),
     });
-    // One series per run: a resumed run appends to it from the checkpoint's frame count
-    // (frames written after the checkpoint, by a run killed later, are dropped). A series
-    // that is gone, or a checkpoint that does not count frames, starts a new segment file.
-    let mut base = out.join(&scene.name);
-    let reopened = match rs.frames_written {
-        Some(n) if rs.segment > 0 && base.with_extension("h5").exists() => {
-            Some(SeriesWriter::reopen(&base, n)?)
-        }
-        _ => None,
-    };
-    let mut series = match reopened {
-        Some(s) => s,
-        None => {
-            if rs.segment > 0 {
-                base = out.join(format!("{}-resume{}", scene.name, rs.segment));
-                if !opts.quiet {
-                    eprintln!(
-                        "note: {} is not this run's series to append to: frames from t = {:.6} s go to {}",
-                        out.join(&scene.name).with_extension("h5").display(),
-                        solver.time(),
-                        base.with_extension("h5").display()
-                    );
-                }
-            }
-            rs.frames_written = Some(0);
-            SeriesWriter::create(&base, &provenance.to_string())?
-        }
-    };
+    let (mut series, base) = open_series(
+        out,
+        &scene.name,
+        &mut rs,
+        &provenance.to_string(),
+        opts.quiet,
+        solver.time(),
+    )?;
     let slit = slit_of(&scene);
     let z_floor = slit.as_ref().map(|s| s.1);
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);

@@ -1,12 +1,16 @@
 //! The runner's state beyond the solver's (stage, pours, histories, output clocks, wall
-//! split), checkpointed with it; its checks on resume; the failure checkpoint.
+//! split), checkpointed with it: a new run's start, reading and checking it on resume, the
+//! failure checkpoint.
 
-use super::{write_json, RunError};
+use super::setup::{rho_of_pour, Setup};
+use super::{io, write_json, RunError};
+use crate::law::AnyLaw;
 use crate::measure;
 use crate::scene::build::Pour;
 use crate::scene::schema::*;
 use crate::scene::summary::{Failure, FailureProvenance, FailureSummary};
-use crate::sph::{Checkpoint, SphError};
+use crate::sph::{Checkpoint, Solver, SphError};
+use nalgebra::Vector3;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -226,4 +230,142 @@ pub(super) fn save_failure(out: &Path, rs: &RunState, scene: &str, e: SphError) 
         diagnosis,
         checkpoint: path,
     }
+}
+
+/// The run state in `OUT/checkpoint.json` (`ck_path`), for `--resume`.
+pub(super) fn read_checkpoint(ck_path: &Path) -> Result<RunState, RunError> {
+    let text = std::fs::read_to_string(ck_path).map_err(io(ck_path))?;
+    serde_json::from_str(&text).map_err(|e| RunError::Checkpoint {
+        path: ck_path.to_path_buf(),
+        msg: format!("not a grainsph run checkpoint: {e}"),
+    })
+}
+
+/// The solver and the run state at the start of this segment: a resumed run's (checked
+/// against the scene, its segment counted), or a new run's at t = 0 (or at the first pour
+/// entry when the scene starts with no particle); the air coupling attached when the scene
+/// asks for it, from the checkpoint's gas state or at rest.
+pub(super) fn start(
+    st: &Setup,
+    resumed: Option<RunState>,
+    scene_path: &Path,
+    overrides: &[String],
+    scene_sha: &str,
+    ck_path: &Path,
+) -> Result<(Solver<AnyLaw>, RunState), RunError> {
+    let scene = &st.loaded.scene;
+    let m0 = st.m0;
+    if let Some(r) = &resumed {
+        r.check(scene, st.pours.len())
+            .and_then(|_| r.solver.check(st.boundaries.walls.len()))
+            .map_err(|msg| RunError::Checkpoint {
+                path: ck_path.to_path_buf(),
+                msg: format!("{msg}: not a checkpoint of this scene's run"),
+            })?;
+    }
+    let (mut solver, mut rs) = match resumed {
+        Some(r) => {
+            let s = Solver::from_checkpoint(
+                r.solver.clone(),
+                st.law,
+                st.boundaries.clone(),
+                st.settings.clone(),
+            )?;
+            let mut r = r;
+            r.segment += 1;
+            (s, r)
+        }
+        None => {
+            let mut pours = st.pours.clone();
+            let mut particles = st.particles.clone();
+            let mut t_start = 0.0;
+            if particles.is_empty() {
+                // The solver needs a particle to start: begin at the first pour entry.
+                let (t1, k) = pours
+                    .iter()
+                    .enumerate()
+                    // (A hair past the entry time, so that floor() in `due` counts the first IP.)
+                    .map(|(k, (_, p))| ((p.window.0 + p.m0 / p.mass_rate) * (1.0 + 1e-12), k))
+                    .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a });
+                for (x, v) in pours[k].1.emit(t1) {
+                    particles.push(
+                        Vector3::from(x),
+                        Vector3::from(v),
+                        rho_of_pour(scene, &pours[k].0),
+                    );
+                }
+                t_start = t1;
+            }
+            let mass_initial = particles.total_mass(m0);
+            let mut s = Solver::new(
+                particles,
+                st.law,
+                st.boundaries.clone(),
+                st.settings.clone(),
+            )?;
+            if t_start > 0.0 {
+                let mut ck = s.checkpoint();
+                ck.time = t_start;
+                s = Solver::from_checkpoint(
+                    ck,
+                    st.law,
+                    st.boundaries.clone(),
+                    st.settings.clone(),
+                )?;
+            }
+            let rs = RunState {
+                scene_path: scene_path.to_path_buf(),
+                overrides: overrides.to_vec(),
+                scene_sha256: scene_sha.to_string(),
+                solver: s.checkpoint(),
+                pours,
+                stage: 0,
+                stage_started: false,
+                stage_t0: t_start,
+                armed: false,
+                calm_since: None,
+                t_open: None,
+                discharge: vec![],
+                next_sample: t_start,
+                next_output: t_start,
+                next_checkpoint: scene
+                    .output
+                    .checkpoint_interval
+                    .map(|c| t_start + c.si)
+                    .unwrap_or(f64::MAX),
+                snapshots_done: vec![false; scene.output.snapshots.len()],
+                stage_ends: vec![],
+                wall_time_before: 0.0,
+                segment: 0,
+                mass_initial,
+                particle_steps: 0.0,
+                plate_impulse: (0.0, 0.0),
+                air: None,
+                stream_frames: vec![],
+                figures: vec![],
+                wall_split: WallSplit::default(),
+                frames_written: Some(0),
+            };
+            (s, rs)
+        }
+    };
+
+    // Air (only when the scene asks): the gas starts at rest, or from the checkpoint's state.
+    if let Some(mut c) =
+        crate::air::AirCoupling::for_scene(scene).map_err(|e| RunError::Unsupported {
+            key: "air".into(),
+            msg: e.to_string(),
+        })?
+    {
+        if let Some(v) = rs.air.take() {
+            let bad = |msg: String| RunError::Checkpoint {
+                path: ck_path.to_path_buf(),
+                msg,
+            };
+            let st = serde_json::from_value(v).map_err(|e| bad(format!("air state: {e}")))?;
+            c.restore(st).map_err(|e| bad(e.to_string()))?;
+        }
+        solver.set_coupling(Box::new(c));
+    }
+    Ok((solver, rs))
 }
