@@ -50,6 +50,7 @@ bench: build
 	$(BIN) bench-ingest dem-data/runs/ps60_r200/atoms.dump.gz
 	$(BIN) bench-fit --sizes 10000,100000
 	$(BIN) bench-law
+	$(BIN) bench-air
 
 # The main job on the shipped defaults: DEM runs -> samples -> fitted law -> predictions ->
 # hopper (with and without air) and pile previews with that law -> figures and summaries.

@@ -175,6 +175,19 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Benchmark the gas pressure solve: iterations and ms per solve with the MIC(0) and the
+    /// multigrid preconditioner side by side on hopper-shaped grids.
+    BenchAir {
+        /// Grid NXxNYxNZ (repeatable); default 40x2x100, 80x4x200 (Table 1), 160x8x400.
+        #[arg(long)]
+        grid: Vec<String>,
+        /// Timed solves per grid and preconditioner.
+        #[arg(long, default_value_t = 5)]
+        solves: usize,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     Bench {
         /// Print JSON instead of a table.
         #[arg(long)]
@@ -360,6 +373,24 @@ fn main() {
         })
         .map(|s| println!("{}", grainsph::sweep::stability::report(&s)))
         .map_err(Into::into),
+        Cmd::BenchAir { grid, solves, json } => (|| -> anyhow::Result<()> {
+            let grids = if grid.is_empty() {
+                vec![[40, 2, 100], [80, 4, 200], [160, 8, 400]]
+            } else {
+                grid.iter()
+                    .map(|g| grainsph::air::bench::parse_grid(g))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(anyhow::Error::msg)?
+            };
+            anyhow::ensure!(solves >= 1, "--solves {solves}: at least 1");
+            let (res, txt) = grainsph::air::bench::run(&grids, solves)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&res)?);
+            } else {
+                print!("{txt}");
+            }
+            Ok(())
+        })(),
         Cmd::Bench {
             json,
             particles,

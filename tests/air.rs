@@ -135,6 +135,82 @@ fn projection_is_divergence_free_to_tolerance() {
     );
 }
 
+/// The multigrid and MIC(0) preconditioners give the same pressure to the solve tolerance.
+/// A random field (voidage 0.3-0.9, velocities, solid flux) in a 16 x 4 x 24 box with an
+/// interior floor on plane 8 with a slit (blocked faces), walls and an open top, solved to
+/// a relative residual of 1e-12 by each: |A (p_mg - p_mic)| <= 2e-12 |b|, so the pressures
+/// differ by at most 2e-12 kappa relative, kappa the condition number (~n^2 x the
+/// coefficient contrast, ~1e4 here): asserted 1e-7 of max |p|. The closed box (pure
+/// Neumann, zero-mean pressure) too.
+#[test]
+fn multigrid_and_mic0_pressures_agree_to_tolerance() {
+    use grainsph::air::PressureSolver;
+    let cell = 1e-3;
+    for closed in [false, true] {
+        let mut ps = Vec::new();
+        for solver in [PressureSolver::Mic0, PressureSolver::Multigrid] {
+            let mut cfg = AirConfig::air(cell);
+            cfg.tolerance = 1e-12;
+            cfg.pressure_solver = solver;
+            if closed {
+                cfg.faces = Faces::all(FaceBc::Wall);
+            }
+            let mut gas = Gas::new(
+                &cfg,
+                [0.0; 3],
+                [16.0 * cell, 4.0 * cell, 24.0 * cell],
+                false,
+                Vector3::new(0.0, 0.0, -G),
+            )
+            .unwrap();
+            let g = gas.grid.clone();
+            for f in g.plane_faces(2, 8) {
+                if !(6..10).contains(&f[0]) {
+                    gas.blocked[2][g.face(2, f)] = true;
+                }
+            }
+            let mut s: u64 = 99;
+            let mut rnd = || {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            for a in 0..3 {
+                let m = g.fdims(a);
+                for k in 0..m[2] {
+                    for j in 0..m[1] {
+                        for i in 0..m[0] {
+                            if gas.active(a, [i, j, k]) {
+                                let fi = g.face(a, [i, j, k]);
+                                gas.u[a][fi] = 0.1 * rnd();
+                                gas.js[a][fi] = 0.01 * rnd();
+                                gas.k[a][fi] = 5e4 * (0.5 + rnd());
+                            }
+                        }
+                    }
+                }
+            }
+            for ph in gas.phi.iter_mut() {
+                *ph = 0.6 + 0.6 * rnd();
+            }
+            let rep = gas.step(1e-4).unwrap();
+            assert!(rep.converged && rep.iterations > 0, "{solver:?}: {rep:?}");
+            ps.push(gas.p.clone());
+        }
+        let scale = ps[0].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = ps[0]
+            .iter()
+            .zip(&ps[1])
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(scale > 0.0);
+        assert!(
+            diff <= 1e-7 * scale,
+            "closed {closed}: |p_mg - p_mic| {diff:e} of max |p| {scale:e}"
+        );
+    }
+}
+
 /// A lone grain in still air (a tall closed tube, open at the top) reaches the terminal
 /// velocity of the drag law. The analytic speed solves (rho_p - rho_a) g V = 3 pi mu D v
 /// (1 + 0.15 Re^0.687) by bisection (~1.4 m/s). Started at 1 m/s, the approach is

@@ -16,6 +16,18 @@ pub enum VoidageFunction {
     DiFelice,
 }
 
+/// Preconditioner of the CG pressure solve (`air.pressure_solver`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureSolver {
+    /// A symmetric geometric-multigrid V-cycle (`super::multigrid`; default): iterations per
+    /// solve independent of the grid size.
+    #[default]
+    Multigrid,
+    /// Modified incomplete Cholesky, MIC(0) (Bridson 2008): iterations grow with the grid.
+    Mic0,
+}
+
 /// Boundary condition of one face of the gas box.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -156,7 +168,10 @@ pub struct AirConfig {
     /// Upper bound of the gas step.
     #[serde(default = "dt_max")]
     pub dt_max: Time,
-    /// Relative residual at which the pressure solve (MIC(0)-preconditioned CG) stops.
+    /// Preconditioner of the pressure CG: `"multigrid"` (default) or `"mic0"`.
+    #[serde(default)]
+    pub pressure_solver: PressureSolver,
+    /// Relative residual at which the pressure solve (preconditioned CG) stops.
     #[serde(default = "tolerance")]
     pub tolerance: f64,
     /// Iteration cap of the pressure solve (a solve that hits it is an error).
@@ -214,6 +229,7 @@ impl AirConfig {
             gravity: true,
             cfl: cfl(),
             dt_max: dt_max(),
+            pressure_solver: PressureSolver::default(),
             tolerance: tolerance(),
             max_iterations: max_iterations(),
             transfer_support: transfer_support(),

@@ -14,7 +14,9 @@
 //!    volume flux on the faces. So the time derivative of Phi enters the right-hand side as
 //!    -div J, evaluated at the same instant as Phi (no lag, and in a closed box the
 //!    right-hand side sums to zero exactly). The pressure solves
-//!    div((Phi^2 / a) grad p) = div(Phi u~ + J) by CG preconditioned with modified incomplete Cholesky, MIC(0);
+//!    div((Phi^2 / a) grad p) = div(Phi u~ + J) by CG preconditioned with a geometric
+//!    multigrid V-cycle (`super::multigrid`) or modified incomplete Cholesky, MIC(0)
+//!    (`air.pressure_solver`);
 //! 4. u' = u~ - (Phi / a) grad p.
 //!
 //! Viscous term: div(Phi tau) / Phi is approximated by mu lap u (the gradients of Phi in
@@ -25,7 +27,8 @@
 
 use nalgebra::Vector3;
 
-use super::config::{AirConfig, FaceBc, Faces};
+use super::config::{AirConfig, FaceBc, Faces, PressureSolver};
+use super::multigrid::{MgPreconditioned, Multigrid};
 use super::pcg::{self, SolveReport, SpdOperator};
 use super::AirError;
 use crate::sph::Boundaries;
@@ -130,6 +133,8 @@ pub struct Gas {
     pub gravity: Vector3<f64>,
     /// Face boundary conditions.
     pub faces: Faces,
+    /// Preconditioner of the pressure CG.
+    pub pressure_solver: PressureSolver,
     /// Pressure-solve tolerance (relative residual) and iteration cap.
     pub tolerance: f64,
     /// Iteration cap.
@@ -144,7 +149,7 @@ pub struct Gas {
     pub solves: u64,
     /// Total CG iterations.
     pub iterations: u64,
-    /// Wall time of the last pressure solve (factor and CG), s.
+    /// Wall time of the last pressure solve (preconditioner set-up and CG), s.
     last_solve_wall_s: f64,
     /// Work arrays of a step, kept between steps (no allocation per step).
     scratch: Scratch,
@@ -170,6 +175,10 @@ struct Scratch {
     /// 1 / sqrt(e_c) of the MIC(0) factor and the factor's off-diagonals offs[a] * mic.
     mic: Vec<f64>,
     lmul: [Vec<f64>; 3],
+    /// Dirichlet parts of the diagonal from open faces normal to each axis (multigrid).
+    bnd: [Vec<f64>; 3],
+    /// The multigrid hierarchy.
+    mg: Multigrid,
     ws: pcg::Workspace,
 }
 
@@ -231,6 +240,7 @@ impl Gas {
                 Vector3::zeros()
             },
             faces: cfg.faces,
+            pressure_solver: cfg.pressure_solver,
             tolerance: cfg.tolerance,
             max_iterations: cfg.max_iterations,
             cfl: cfg.cfl,
@@ -582,15 +592,54 @@ impl Gas {
             mic: &mut sc.mic,
             lmul: &mut sc.lmul,
         };
-        op.factor();
-        let rep = pcg::solve_with(
-            &op,
-            &sc.rhs,
-            &mut self.p,
-            self.tolerance,
-            self.max_iterations,
-            &mut sc.ws,
-        );
+        let rep = match self.pressure_solver {
+            PressureSolver::Mic0 => {
+                op.factor();
+                pcg::solve_with(
+                    &op,
+                    &sc.rhs,
+                    &mut self.p,
+                    self.tolerance,
+                    self.max_iterations,
+                    &mut sc.ws,
+                )
+            }
+            PressureSolver::Multigrid => {
+                // The open faces' share of the diagonal, per axis (the coarse levels scale
+                // it with the cell size along that axis).
+                for a in 0..3 {
+                    sc.bnd[a].clear();
+                    sc.bnd[a].resize(nc, 0.0);
+                    for hi in [false, true] {
+                        if self.faces.get(a, hi).fixed_normal() {
+                            continue;
+                        }
+                        let kb = if hi { g.n[a] } else { 0 };
+                        let w = 2.0 * g.area(a) / g.d[a];
+                        for f in g.plane_faces(a, kb) {
+                            let mut c = f;
+                            if hi {
+                                c[a] -= 1;
+                            }
+                            sc.bnd[a][g.cell(c)] += w * sc.cf[a][g.face(a, f)];
+                        }
+                    }
+                }
+                sc.mg.setup(g.n, g.d, &sc.diag, &sc.offs, &sc.bnd, singular);
+                let pre = MgPreconditioned {
+                    op: &op,
+                    mg: std::cell::RefCell::new(&mut sc.mg),
+                };
+                pcg::solve_with(
+                    &pre,
+                    &sc.rhs,
+                    &mut self.p,
+                    self.tolerance,
+                    self.max_iterations,
+                    &mut sc.ws,
+                )
+            }
+        };
         self.last_solve_wall_s = t_solve.elapsed().as_secs_f64();
         self.solves += 1;
         self.iterations += rep.iterations as u64;
@@ -637,7 +686,7 @@ impl Gas {
         Ok(rep)
     }
 
-    /// Wall time of the last pressure solve (factor and CG), s.
+    /// Wall time of the last pressure solve (preconditioner set-up and CG), s.
     pub fn last_solve_wall_s(&self) -> f64 {
         self.last_solve_wall_s
     }

@@ -6,18 +6,23 @@
 //! - [`drag`]: the drag law (pure), terminal and minimum-fluidisation slip by root finding.
 //! - [`gas`]: the MAC grid and the volume-averaged incompressible Navier-Stokes step with
 //!   implicit drag and a pressure projection.
-//! - [`pcg`]: preconditioned conjugate gradients (Jacobi default, MIC(0) for the pressure).
+//! - [`pcg`]: preconditioned conjugate gradients (Jacobi default; the pressure uses a
+//!   multigrid V-cycle or MIC(0), `air.pressure_solver`).
+//! - [`multigrid`]: the geometric multigrid V-cycle on the cell-centred grid.
+//! - [`bench`](mod@bench): `grainsph bench-air`, the pressure solve with both preconditioners.
 //! - [`coupling`]: [`AirCoupling`], the [`crate::sph::Coupling`] that ties both phases.
 //!
 //! User documentation: `docs/air.md`.
 
+pub mod bench;
 pub mod config;
 pub mod coupling;
 pub mod drag;
 pub mod gas;
+pub mod multigrid;
 pub mod pcg;
 
-pub use config::{AirConfig, FaceBc, Faces, VoidageFunction};
+pub use config::{AirConfig, FaceBc, Faces, PressureSolver, VoidageFunction};
 pub use coupling::{AirCoupling, AirState, AirStats};
 pub use drag::DragLaw;
 pub use gas::{Gas, Grid};
