@@ -34,8 +34,9 @@
 //! - **Smoother.** Red-black Gauss-Seidel: pre-smoothing red then black, post-smoothing
 //!   black then red (the adjoint sequence), so the V-cycle is a symmetric positive definite
 //!   operator (each colour pass is an exact block solve on that colour). The cells of one
-//!   colour depend only on the other colour: each pass runs in parallel over z-planes with
-//!   results independent of the thread count.
+//!   colour depend only on the other colour: a sweep runs in parallel over blocks of
+//!   z-planes, both colours fused within a block (`sweep`), with results independent of
+//!   the thread count and of the blocking.
 //! - **Coarsest level.** Dense Cholesky of its operator when it has at most 512 cells (plus
 //!   `c 1 1^T` in the pure-Neumann case, which gives the zero-mean solution of a
 //!   compatible right-hand side; a region sealed by walls inside an open box, such as the
@@ -89,13 +90,12 @@ impl Level {
     }
 }
 
-/// A shared mutable slice for the red-black passes: in a colour pass every written cell is
-/// of that colour and every read cell of the other (7-point stencil), and each cell is
-/// written by one task only.
+/// A shared mutable slice for the red-black sweeps (see [`sweep`] for which task writes
+/// and reads which cells).
 #[derive(Clone, Copy)]
 struct Shared(*mut f64);
-// SAFETY: see the type's comment; the pointer is only used within one colour pass, where
-// writes and reads touch disjoint cells.
+// SAFETY: the pointer is only used inside `sweep`, whose tasks write disjoint cells and
+// never read a cell another task writes in the same phase.
 unsafe impl Send for Shared {}
 unsafe impl Sync for Shared {}
 
@@ -209,8 +209,7 @@ impl Multigrid {
             let f = &mut fine[l];
             f.x.iter_mut().for_each(|v| *v = 0.0);
             for _ in 0..SWEEPS {
-                colour_pass(f, 0);
-                colour_pass(f, 1);
+                sweep(f, 0);
             }
             residual(f);
             restrict(f, &mut rest[0]);
@@ -222,12 +221,10 @@ impl Multigrid {
             } else {
                 c.x.iter_mut().for_each(|v| *v = 0.0);
                 for _ in 0..8 {
-                    colour_pass(c, 0);
-                    colour_pass(c, 1);
+                    sweep(c, 0);
                 }
                 for _ in 0..8 {
-                    colour_pass(c, 1);
-                    colour_pass(c, 0);
+                    sweep(c, 1);
                 }
             }
         }
@@ -236,8 +233,7 @@ impl Multigrid {
             let f = &mut fine[l];
             prolong_add(&rest[0], f);
             for _ in 0..SWEEPS {
-                colour_pass(f, 1);
-                colour_pass(f, 0);
+                sweep(f, 1);
             }
         }
         z.copy_from_slice(&self.levels[0].x);
@@ -340,51 +336,94 @@ fn coarsen(f: &Level, c: &mut Level) {
     }
 }
 
-/// One red-black Gauss-Seidel pass over the cells of `colour` ((i + j + k) mod 2).
-fn colour_pass(l: &mut Level, colour: usize) {
+/// Update the cells of `colour` ((i + j + k) mod 2) on z-plane `k2` from the other colour.
+///
+/// # Safety
+/// `x` points to the level's `cells()` values; no other thread writes a cell of the other
+/// colour on planes k2 - 1 ..= k2 + 1 or a cell of this colour on plane k2 meanwhile.
+#[inline]
+unsafe fn colour_plane(l: &Level, x: Shared, colour: usize, k2: usize) {
     let n = l.n;
     let st = l.stride();
     let plane = st[2];
-    let total = l.cells();
-    let x = Shared(l.x.as_mut_ptr());
     let (b, dinv, offs) = (&l.b, &l.dinv, &l.offs);
-    let row = |k2: usize| {
-        for k1 in 0..n[1] {
-            let start = (colour + k1 + k2) % 2;
-            for k0 in (start..n[0]).step_by(2) {
-                let ci = k0 + st[1] * k1 + plane * k2;
-                // SAFETY: `ci` is of this pass's colour (written by this task only); every
-                // neighbour read is of the other colour (not written in this pass).
-                unsafe {
-                    let xp = x.ptr();
-                    let mut s = b[ci];
-                    if k0 > 0 {
-                        s -= offs[0][ci - 1] * *xp.add(ci - 1);
-                    }
-                    if k0 + 1 < n[0] {
-                        s -= offs[0][ci] * *xp.add(ci + 1);
-                    }
-                    if k1 > 0 {
-                        s -= offs[1][ci - st[1]] * *xp.add(ci - st[1]);
-                    }
-                    if k1 + 1 < n[1] {
-                        s -= offs[1][ci] * *xp.add(ci + st[1]);
-                    }
-                    if k2 > 0 {
-                        s -= offs[2][ci - plane] * *xp.add(ci - plane);
-                    }
-                    if k2 + 1 < n[2] {
-                        s -= offs[2][ci] * *xp.add(ci + plane);
-                    }
-                    *xp.add(ci) = s * dinv[ci];
-                }
+    let xp = x.ptr();
+    for k1 in 0..n[1] {
+        let start = (colour + k1 + k2) % 2;
+        for k0 in (start..n[0]).step_by(2) {
+            let ci = k0 + st[1] * k1 + plane * k2;
+            let mut s = b[ci];
+            if k0 > 0 {
+                s -= offs[0][ci - 1] * *xp.add(ci - 1);
+            }
+            if k0 + 1 < n[0] {
+                s -= offs[0][ci] * *xp.add(ci + 1);
+            }
+            if k1 > 0 {
+                s -= offs[1][ci - st[1]] * *xp.add(ci - st[1]);
+            }
+            if k1 + 1 < n[1] {
+                s -= offs[1][ci] * *xp.add(ci + st[1]);
+            }
+            if k2 > 0 {
+                s -= offs[2][ci - plane] * *xp.add(ci - plane);
+            }
+            if k2 + 1 < n[2] {
+                s -= offs[2][ci] * *xp.add(ci + plane);
+            }
+            *xp.add(ci) = s * dinv[ci];
+        }
+    }
+}
+
+/// z-planes per block of a fused sweep.
+const SWEEP_BLOCK: usize = 8;
+
+/// One red-black Gauss-Seidel sweep: all cells of colour `first`, then all of the other.
+///
+/// Fused for the cache: within a block of z-planes the second colour of plane k - 1
+/// follows the first colour of plane k (it needs the first colour of planes k - 2 ..= k,
+/// all done; the first colour of plane k read the second colour of k - 1 before it
+/// changed); the second colour of each block's first and last plane, which needs the
+/// neighbouring blocks' first colour, is done after all blocks. Every value is computed
+/// from the same inputs as in two separate colour passes: the result is the same bits for
+/// any block split or thread count.
+fn sweep(l: &mut Level, first: usize) {
+    let second = 1 - first;
+    let nz = l.n[2];
+    let par = l.cells() >= PAR_MIN;
+    let x = Shared(l.x.as_mut_ptr());
+    let lv: &Level = l;
+    let blocks = nz.div_ceil(SWEEP_BLOCK);
+    let range = |bk: usize| (bk * SWEEP_BLOCK, ((bk + 1) * SWEEP_BLOCK).min(nz));
+    // SAFETY (both phases): in phase 1 a block writes the first colour on its own planes and
+    // the second colour on its interior planes (not its first or last), and reads the second
+    // colour at most one plane outside it, where no block writes in phase 1; in phase 2 only
+    // second-colour cells on block edge planes are written, each by one block, and only
+    // first-colour cells are read. `x` is not otherwise borrowed meanwhile (`lv` is used
+    // for `b`, `dinv`, `offs` and the shape only).
+    let phase1 = |bk: usize| {
+        let (ks, ke) = range(bk);
+        for k in ks..ke {
+            unsafe { colour_plane(lv, x, first, k) };
+            if k >= ks + 2 {
+                unsafe { colour_plane(lv, x, second, k - 1) };
             }
         }
     };
-    if total >= PAR_MIN {
-        (0..n[2]).into_par_iter().for_each(row);
+    let phase2 = |bk: usize| {
+        let (ks, ke) = range(bk);
+        unsafe { colour_plane(lv, x, second, ks) };
+        if ke - 1 > ks {
+            unsafe { colour_plane(lv, x, second, ke - 1) };
+        }
+    };
+    if par {
+        (0..blocks).into_par_iter().for_each(phase1);
+        (0..blocks).into_par_iter().for_each(phase2);
     } else {
-        (0..n[2]).for_each(row);
+        (0..blocks).for_each(phase1);
+        (0..blocks).for_each(phase2);
     }
 }
 
