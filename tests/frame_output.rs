@@ -1,8 +1,8 @@
 //! What users' own tools read in a run's particle series (`NAME.h5`): every frame has an `id`
 //! per row that follows its IP across frames, the derived scalars p = tr(sigma)/3,
 //! q = sqrt(3 J2), q/p and speed agree with the stress and velocity datasets, every dataset has
-//! a `units` attribute, and no dataset holds a NaN (the initial frame, before any stress
-//! evaluation, leaves the stress out).
+//! a `units` attribute, no dataset holds a NaN, and every frame, the initial one included,
+//! carries the stress evaluated at its state.
 use grainsph::scene::run::{run, RunOptions};
 use hdf5::types::VarLenUnicode;
 use std::collections::HashMap;
@@ -120,17 +120,9 @@ fn frames_carry_ids_derived_scalars_and_units_without_nan() {
         }
         prev = Some((t, map));
     }
-    // Every frame but the initial one (before the first stress evaluation) has the stress.
-    assert!(
-        with_stress >= names.len() - 1,
-        "{with_stress} of {}",
-        names.len()
-    );
-    let first = frames.group(&names[0]).unwrap();
-    assert!(
-        first.dataset("stress").is_err(),
-        "the initial frame has a stress before any evaluation"
-    );
+    // Every frame has the stress, the initial one too: it is evaluated at the initial state
+    // before the frame is written (the first step reuses that evaluation).
+    assert_eq!(with_stress, names.len(), "frames with a stress");
     drop(f);
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -31,9 +31,9 @@ pub(super) fn frame_fields<L: ConstitutiveLaw>(
             m[(2, 2)],
         ]
     };
-    // The stress array is from the last evaluation: before the first one (the initial frame)
-    // and after an outflow removal until the next one it does not cover every IP; the frame
-    // then leaves the stress (and what derives from it) out rather than misalign or pad.
+    // The stress array is from the last evaluation (made current by `evaluate_if_stale`
+    // before the frame); should it not cover every IP, the frame leaves the stress (and what
+    // derives from it) out rather than misalign or pad.
     let stress = s.stress();
     let sigma: Vec<[f64; 6]> = if want("stress") && stress.len() == n {
         stress.iter().map(t6).collect()
