@@ -58,7 +58,7 @@ fn hopper_gas(n: [usize; 3], solver: PressureSolver, tol: f64) -> Result<Gas, Ai
             gas.blocked[2][g.face(2, f)] = true;
         }
     }
-    let mut rnd = Lcg(7);
+    let mut rnd = Noise::seeded(7);
     for k2 in 0..n[2] {
         for k1 in 0..n[1] {
             for k0 in 0..n[0] {
@@ -83,20 +83,21 @@ fn hopper_gas(n: [usize; 3], solver: PressureSolver, tol: f64) -> Result<Gas, Ai
     Ok(gas)
 }
 
-/// Pseudo-random numbers in [-0.5, 0.5) (LCG; reproducible, no dependency).
-struct Lcg(u64);
-impl Lcg {
+/// Reproducible pseudo-random numbers in [-0.5, 0.5).
+struct Noise(rand_chacha::ChaCha8Rng);
+impl Noise {
+    fn seeded(seed: u64) -> Self {
+        use rand::SeedableRng;
+        Noise(rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+    }
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        use rand::Rng;
+        self.0.gen_range(-0.5..0.5)
     }
 }
 
 /// Fresh solid flux in the bed (the same sequence for every preconditioner).
-fn stir(gas: &mut Gas, rnd: &mut Lcg) {
+fn stir(gas: &mut Gas, rnd: &mut Noise) {
     let g = gas.grid.clone();
     for a in 0..3 {
         let m = g.fdims(a);
@@ -124,7 +125,7 @@ pub fn run(grids: &[[usize; 3]], solves: usize) -> Result<(Vec<AirBenchResult>, 
         let mut p_ref: Vec<f64> = Vec::new();
         for solver in [PressureSolver::Mic0, PressureSolver::Multigrid] {
             let mut gas = hopper_gas(n, solver, tol)?;
-            let mut rnd = Lcg(11);
+            let mut rnd = Noise::seeded(11);
             stir(&mut gas, &mut rnd);
             gas.step(1e-4)?;
             let (mut its, mut maxit, mut wall, mut res) = (0usize, 0usize, 0.0, 0.0f64);
@@ -162,14 +163,7 @@ pub fn run(grids: &[[usize; 3]], solves: usize) -> Result<(Vec<AirBenchResult>, 
             });
         }
     }
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into());
+    let cpu = crate::sph::bench::cpu_model();
     let load = std::fs::read_to_string("/proc/loadavg")
         .ok()
         .and_then(|t| t.split_whitespace().next().map(str::to_string))

@@ -114,6 +114,10 @@ fn load_average() -> Option<f64> {
 pub struct BenchReport {
     /// Code version.
     pub code_version: String,
+    /// CPU model name.
+    pub cpu: String,
+    /// The pair loop's code path on this CPU.
+    pub simd: String,
     /// One result per size.
     pub results: Vec<BenchResult>,
 }
@@ -121,7 +125,10 @@ pub struct BenchReport {
 impl BenchReport {
     /// Human-readable table.
     pub fn to_text(&self) -> String {
-        let mut s = format!("{}\n", self.code_version);
+        let mut s = format!(
+            "{}\nCPU {}, pair loop {}\n",
+            self.code_version, self.cpu, self.simd
+        );
         for r in &self.results {
             s += &format!(
                 "particles {:>8}  neighbours/particle {:5.1} (list {:5.1})  threads {}  {}  steps {}  rebuilds {}\n  \
@@ -300,6 +307,8 @@ pub fn run(cfg: &BenchConfig) -> Result<BenchReport, BenchError> {
     })?;
     Ok(BenchReport {
         code_version: crate::code_version(),
+        cpu: cpu_model(),
+        simd: super::equations::simd_path().to_string(),
         results,
     })
 }
@@ -401,14 +410,7 @@ pub fn run_law_bench(
     ));
     out.push(time("yuu_umekage shipped", shipped, &states, &rules));
     out.push(time("mu_i", mu_i, &states, &rules));
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into());
+    let cpu = cpu_model();
     let mut txt = format!(
         "law pass per IP, one thread, {n} random states, CPU {cpu} (scalar f64 path)\n{:<36} {:>12} {:>12} {:>10}\n",
         "law", "stress ns", "project ns", "returned"
@@ -423,4 +425,17 @@ pub fn run_law_bench(
         ));
     }
     (out, txt)
+}
+
+/// The CPU's model name (Linux `/proc/cpuinfo`; "unknown" elsewhere), printed by every
+/// benchmark beside its figures.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
 }

@@ -1082,6 +1082,15 @@ unsafe fn sums_avx512(ctx: &Ctx, act: &[[u32; 2]], pairs: &[[f64; 4]], ai: &Nb) 
     sums_impl(ctx, act, pairs, ai)
 }
 
+/// The pair-loop code path this CPU takes, as benchmarks print it.
+pub fn simd_path() -> &'static str {
+    if avx512_available() {
+        "avx512 (8 f64 lanes, 32 registers)"
+    } else {
+        "portable (compiler-vectorised, 8 f64 lanes)"
+    }
+}
+
 /// Whether the AVX-512 path can run on this CPU (same operations in the same order as the
 /// generic path, so identical results; 32 registers avoid spilling the accumulators).
 fn avx512_available() -> bool {
