@@ -1,6 +1,8 @@
 //! Air phase: gas solver, drag law and the two-way coupling with the SPH particles.
 //! Each test checks a physical or numerical fact against an analytic value.
 
+mod common;
+
 use grainsph::air::{AirConfig, AirCoupling, FaceBc, Faces, Gas};
 use grainsph::scene::units::{Pressure, Speed};
 use grainsph::sph::testing::StateEquationLaw;
@@ -99,14 +101,9 @@ fn projection_is_divergence_free_to_tolerance() {
         Vector3::zeros(),
     )
     .unwrap();
-    // Pseudo-random interior velocities and voidage (LCG: reproducible, no dependency).
-    let mut s: u64 = 12345;
-    let mut rnd = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    // Pseudo-random interior velocities and voidage (reproducible), in [-0.5, 0.5).
+    let mut gen = common::Lcg(12345);
+    let mut rnd = || 0.5 * gen.next();
     let g = gas.grid.clone();
     for a in 0..3 {
         let m = g.fdims(a);
@@ -169,13 +166,8 @@ fn multigrid_and_mic0_pressures_agree_to_tolerance() {
                     gas.blocked[2][g.face(2, f)] = true;
                 }
             }
-            let mut s: u64 = 99;
-            let mut rnd = || {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            };
+            let mut gen = common::Lcg(99);
+            let mut rnd = || 0.5 * gen.next();
             for a in 0..3 {
                 let m = g.fdims(a);
                 for k in 0..m[2] {

@@ -788,15 +788,11 @@ mod tests {
     use super::super::pcg;
     use super::*;
 
-    /// Pseudo-random numbers in [-0.5, 0.5) (LCG; reproducible).
+    /// Reproducible pseudo-random numbers in [-0.5, 0.5).
     fn lcg(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        }
+        use rand::{Rng, SeedableRng};
+        let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        move || r.gen_range(-0.5..0.5)
     }
 
     fn mg_solve(op: &Stencil7, b: &[f64], tol: f64) -> (Vec<f64>, pcg::SolveReport) {

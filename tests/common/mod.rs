@@ -14,6 +14,7 @@ impl Lcg {
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
     /// A random symmetric tensor: entries `scale` x U[-1, 1), `bias` added on the diagonal.
+    #[allow(dead_code)] // not every test crate that includes this module draws tensors
     pub fn sym(&mut self, scale: f64, bias: f64) -> Matrix3<f64> {
         let mut m = Matrix3::zeros();
         for i in 0..3 {
