@@ -1,8 +1,10 @@
 //! Readers and column meanings on real fragments of LIGGGHTS 3.8.0 and LAMMPS 2022 outputs
 //! (tests/fixtures/dem/runs/, produced by the decks stored beside them).
 
+mod common;
+
 use grainsph::dem::deck::Deck;
-use grainsph::dem::dump::{DumpReader, Frame};
+use grainsph::dem::dump::Frame;
 use grainsph::dem::homogenise::{discover, ingest, IngestOptions, ReferenceSpec};
 use grainsph::dem::meaning::{dump_columns, series_columns, Meaning, UserMap};
 use grainsph::dem::timeseries::{self, SeriesKind};
@@ -24,13 +26,7 @@ fn rows(p: &str) -> Vec<Vec<f64>> {
 }
 
 fn frames(p: &str) -> Vec<Frame> {
-    let mut r = DumpReader::open(&fx(p)).unwrap();
-    let mut out = Vec::new();
-    let mut f = Frame::default();
-    while r.next_frame(&mut f).unwrap() {
-        out.push(f.clone());
-    }
-    out
+    common::dump_frames(&fx(p))
 }
 
 #[test]

@@ -3,8 +3,10 @@
 //! through variables (with a `-var` override seen through the engine log), zstd dumps,
 //! several runs in one folder chained by restart files, continuations without their parent.
 
+mod common;
+
 use grainsph::dem::deck::Deck;
-use grainsph::dem::dump::{DumpReader, Frame};
+use grainsph::dem::dump::Frame;
 use grainsph::dem::homogenise::{discover, ingest, IngestOptions};
 use grainsph::samples::Sample;
 use std::path::{Path, PathBuf};
@@ -192,13 +194,7 @@ fn engine_logs_read_as_their_decks() {
 }
 
 fn all_frames(p: &Path) -> Vec<Frame> {
-    let mut r = DumpReader::open(p).unwrap();
-    let mut out = Vec::new();
-    let mut f = Frame::default();
-    while r.next_frame(&mut f).unwrap() {
-        out.push(f.clone());
-    }
-    out
+    common::dump_frames(p)
 }
 
 /// LAMMPS `dump custom/zstd` (tests/fixtures/dem/multi/atoms.dump.zst) reads like the same

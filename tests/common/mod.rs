@@ -27,3 +27,15 @@ impl Lcg {
         m
     }
 }
+
+/// Every frame of a LAMMPS/LIGGGHTS dump, in file order.
+#[allow(dead_code)] // not every test crate that includes this module reads dumps
+pub fn dump_frames(p: &std::path::Path) -> Vec<grainsph::dem::dump::Frame> {
+    let mut r = grainsph::dem::dump::DumpReader::open(p).unwrap();
+    let mut out = Vec::new();
+    let mut f = grainsph::dem::dump::Frame::default();
+    while r.next_frame(&mut f).unwrap() {
+        out.push(f.clone());
+    }
+    out
+}
