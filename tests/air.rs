@@ -468,6 +468,75 @@ fn voidage_transfer_conserves_solid_volume() {
     );
 }
 
+/// The exchange does not depend on the number of threads: stencils and gathers are per IP,
+/// and every cell and face sums its IPs' shares in particle order however the grid is split
+/// among threads, so 1 and 3 threads give the same voidage, face fields and IP forces bit for
+/// bit (a Table-1-like slab lattice with random velocities over many z planes).
+#[test]
+fn exchange_is_the_same_on_one_and_three_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        pool.install(|| {
+            let cell = 1.25e-3;
+            let g = Vector3::new(0.0, 0.0, -G);
+            let mut air = AirCoupling::new(
+                &AirConfig::air(cell),
+                [0.0; 3],
+                [40e-3, 5e-3, 60e-3],
+                Dim::Three,
+                g,
+                D_P,
+                RHO_P,
+            )
+            .unwrap();
+            let h0 = 1.67e-3;
+            let mut p = Particles::lattice(
+                Vector3::new(0.0, 0.0, 0.0),
+                Vector3::new(40e-3, 3.0 * h0 + 1e-9, 50e-3),
+                h0,
+                1500.0,
+                Dim::Three,
+            );
+            let mut gen = common::Lcg(7);
+            for v in p.v.iter_mut() {
+                *v = Vector3::new(gen.next() - 0.5, gen.next() - 0.5, -gen.next());
+            }
+            let b = Boundaries::none();
+            let inp = CouplingInput {
+                time: 0.0,
+                dt: 1e-5,
+                m0: 6.94e-6,
+                dim: Dim::Three,
+                particles: &p,
+                boundaries: &b,
+            };
+            let mut acc = vec![Vector3::zeros(); p.len()];
+            air.accelerations(&inp, &mut acc).unwrap();
+            let fields = (
+                air.solid.clone(),
+                air.gas.phi.clone(),
+                air.gas.k.clone(),
+                air.gas.ku.clone(),
+                air.gas.js.clone(),
+            );
+            (acc, fields)
+        })
+    };
+    let (a1, f1) = run(1);
+    let (a3, f3) = run(3);
+    assert!(a1.iter().any(|a| a.norm() > 0.0), "no force on the IPs");
+    assert!(f1.2[2].iter().any(|&k| k > 0.0), "no drag on the z faces");
+    assert_eq!(a1, a3, "IP forces");
+    assert_eq!(f1.0, f3.0, "solid volume");
+    assert_eq!(f1.1, f3.1, "voidage");
+    assert_eq!(f1.2, f3.2, "K");
+    assert_eq!(f1.3, f3.3, "K U_p");
+    assert_eq!(f1.4, f3.4, "solid flux");
+}
+
 /// Both shipped air scenes run through `grainsph run` for a few steps: the coupling is
 /// built (grid of the documented size), the exchange balances to round-off, every pressure
 /// solve converged to the scene's tolerance, and mass is conserved exactly. The same scene

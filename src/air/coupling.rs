@@ -195,6 +195,11 @@ pub struct AirState {
     pub solid: Vec<f64>,
 }
 
+/// Points per axis up to which [`AirCoupling::fill`] tabulates the offsets along each axis
+/// (a support of 2 x max(cell, IP spacing) reaches 5-6; larger stencils take the general
+/// path).
+const STENCIL_AXIS_MAX: usize = 16;
+
 fn spline(q: f64) -> f64 {
     if q < 1.0 {
         1.0 - 1.5 * q * q + 0.75 * q * q * q
@@ -213,6 +218,44 @@ fn for_each_point(tp: &Tp, w: &[f64], m: [usize; 3], mut f: impl FnMut(usize, f6
     let mut at = 0;
     for k2 in 0..c2 {
         let b2 = (tp.lo[2] + k2) * m[1];
+        for k1 in 0..c1 {
+            let base = (b2 + tp.lo[1] + k1) * m[0] + tp.lo[0];
+            for (k0, &wk) in w[at..at + c0].iter().enumerate() {
+                f(base + k0, wk);
+            }
+            at += c0;
+        }
+    }
+}
+
+/// Slabs of whole z planes for the parallel sums onto a point set of dims `m`: (points per
+/// plane, planes per slab). Any split gives the same sums (each point adds its IPs in
+/// particle order); eight slabs per thread keep both cores busy on uneven stencils.
+fn plane_chunk(m: [usize; 3]) -> (usize, usize) {
+    let plane = m[0] * m[1];
+    let slabs = 8 * rayon::current_num_threads();
+    (plane, m[2].div_ceil(slabs).max(1))
+}
+
+/// As [`for_each_point`], restricted to the points of the z planes [z0, z0 + len / plane)
+/// and indexed from the first point of plane z0 (a slab of `len` points).
+#[inline]
+fn for_each_point_in_planes(
+    tp: &Tp,
+    w: &[f64],
+    m: [usize; 3],
+    z0: usize,
+    len: usize,
+    mut f: impl FnMut(usize, f64),
+) {
+    let plane = m[0] * m[1];
+    let z1 = z0 + len / plane;
+    let [c0, c1, c2] = tp.cnt;
+    let k2_lo = z0.saturating_sub(tp.lo[2]).min(c2);
+    let k2_hi = z1.saturating_sub(tp.lo[2]).min(c2);
+    for k2 in k2_lo..k2_hi {
+        let b2 = (tp.lo[2] + k2 - z0) * m[1];
+        let mut at = c0 * c1 * k2;
         for k1 in 0..c1 {
             let base = (b2 + tp.lo[1] + k1) * m[0] + tp.lo[0];
             for (k0, &wk) in w[at..at + c0].iter().enumerate() {
@@ -320,27 +363,53 @@ impl AirCoupling {
             None => g.n,
             Some(a) => g.fdims(a),
         };
+        // Squared offsets along each axis, computed once per axis instead of once per point
+        // (the same values and the same summation order as the distance of each point, so
+        // the weights are bitwise those of the point-by-point form); none along an axis with
+        // one layer of cells (slab, 2D).
+        let mut sq: [[f64; STENCIL_AXIS_MAX]; 3] = [[0.0; STENCIL_AXIS_MAX]; 3];
+        let fits = tp.cnt.iter().all(|&c| c <= STENCIL_AXIS_MAX);
+        if fits {
+            for b in 0..3 {
+                let off = if set == Some(b) { 0.0 } else { 0.5 };
+                for k in 0..tp.cnt[b] {
+                    if g.n[b] > 1 {
+                        let pb = g.lo[b] + ((tp.lo[b] + k) as f64 + off) * g.d[b];
+                        sq[b][k] = (x[b] - pb).powi(2);
+                    }
+                }
+            }
+        }
         let mut sum = 0.0;
         let mut at = 0;
         for k2 in 0..tp.cnt[2] {
             for k1 in 0..tp.cnt[1] {
+                let row = m[0] * ((tp.lo[1] + k1) + m[1] * (tp.lo[2] + k2));
                 for k0 in 0..tp.cnt[0] {
                     let f = [tp.lo[0] + k0, tp.lo[1] + k1, tp.lo[2] + k2];
                     let is_open = match set {
                         None => true,
-                        Some(a) => open[a][f[0] + m[0] * (f[1] + m[1] * f[2])] > 0.0,
+                        Some(a) => open[a][f[0] + row] > 0.0,
                     };
                     let mut v = 0.0;
                     if is_open {
-                        let p = g.point(set, f);
-                        let mut d2 = 0.0;
-                        for b in 0..3 {
-                            // A single layer across b: no distance along b (slab, 2D).
-                            if g.n[b] > 1 {
-                                d2 += (x[b] - p[b]).powi(2);
+                        let d2 = if fits {
+                            0.0 + sq[0][k0] + sq[1][k1] + sq[2][k2]
+                        } else {
+                            let p = g.point(set, f);
+                            let mut d2 = 0.0;
+                            for b in 0..3 {
+                                if g.n[b] > 1 {
+                                    d2 += (x[b] - p[b]).powi(2);
+                                }
                             }
+                            d2
+                        };
+                        // Well outside the support the spline is zero: no square root (the
+                        // margin keeps the points where rounding decides it on the full path).
+                        if d2 <= r * r * (1.0 + 1e-12) {
+                            v = spline(d2.sqrt() / h);
                         }
-                        v = spline(d2.sqrt() / h);
                     }
                     w[at] = v;
                     sum += v;
@@ -474,11 +543,21 @@ impl AirCoupling {
             let t = &tps[i][k];
             &tw[t.off..t.off + t.len()]
         };
-        // Voidage (sequential sum in particle order).
-        self.solid.iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..n {
-            for_each_point(&tr.tp[i][0], wts(i, 0), g.n, |c, w| self.solid[c] += w * vs);
-        }
+        // Voidage: every cell sums its IPs' shares in particle order (the sequential sum's
+        // order), in parallel over disjoint slabs of z planes.
+        let chunk = plane_chunk(g.n);
+        self.solid
+            .par_chunks_mut(chunk.0 * chunk.1)
+            .enumerate()
+            .for_each(|(c, out)| {
+                out.iter_mut().for_each(|v| *v = 0.0);
+                let z0 = c * chunk.1;
+                for i in 0..n {
+                    for_each_point_in_planes(&tps[i][0], wts(i, 0), g.n, z0, out.len(), |f, w| {
+                        out[f] += w * vs
+                    });
+                }
+            });
         for (ph, s) in self.gas.phi.iter_mut().zip(&self.solid) {
             let raw = 1.0 - s / vcell;
             if raw < self.min_voidage {
@@ -509,25 +588,45 @@ impl AirCoupling {
                 *c = drag.coefficient(vs, phi_i.max(floor), slip);
             });
         }
+        // Face fields: each face sums its IPs' shares in particle order (as a sequential
+        // sum would), in parallel over disjoint slabs of z planes.
         for a in 0..3 {
-            self.gas.k[a].iter_mut().for_each(|v| *v = 0.0);
-            self.gas.ku[a].iter_mut().for_each(|v| *v = 0.0);
-            self.gas.js[a].iter_mut().for_each(|v| *v = 0.0);
-        }
-        for i in 0..n {
-            let ci = coef[i] / vcell;
-            for a in 0..3 {
-                let gas = &mut self.gas;
-                let (k, ku, js) = (&mut gas.k[a], &mut gas.ku[a], &mut gas.js[a]);
-                let open = &tr.open[a];
-                let (cu, jv) = (ci * p.v[i][a], vs * p.v[i][a] / vcell);
-                for_each_point(&tr.tp[i][a + 1], wts(i, a + 1), g.fdims(a), |f, w| {
-                    let w = w * open[f];
-                    k[f] += w * ci;
-                    ku[f] += w * cu;
-                    js[f] += w * jv;
+            let m = g.fdims(a);
+            let chunk = plane_chunk(m);
+            let gas = &mut self.gas;
+            let open = &tr.open[a];
+            let coef = &coef;
+            (
+                gas.k[a].par_chunks_mut(chunk.0 * chunk.1),
+                gas.ku[a].par_chunks_mut(chunk.0 * chunk.1),
+                gas.js[a].par_chunks_mut(chunk.0 * chunk.1),
+            )
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(c, (k, ku, js))| {
+                    k.iter_mut().for_each(|v| *v = 0.0);
+                    ku.iter_mut().for_each(|v| *v = 0.0);
+                    js.iter_mut().for_each(|v| *v = 0.0);
+                    let z0 = c * chunk.1;
+                    let base = z0 * chunk.0;
+                    for i in 0..n {
+                        let ci = coef[i] / vcell;
+                        let (cu, jv) = (ci * p.v[i][a], vs * p.v[i][a] / vcell);
+                        for_each_point_in_planes(
+                            &tps[i][a + 1],
+                            wts(i, a + 1),
+                            m,
+                            z0,
+                            k.len(),
+                            |f, w| {
+                                let w = w * open[base + f];
+                                k[f] += w * ci;
+                                ku[f] += w * cu;
+                                js[f] += w * jv;
+                            },
+                        );
+                    }
                 });
-            }
         }
         // Interval length: a whole number K of SPH steps, as long as (1) the gas's own
         // stable step (sub-cycling the gas within one SPH step if that is shorter), (2) the
