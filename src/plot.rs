@@ -320,6 +320,238 @@ fn draw_panel<DB: plotters::prelude::DrawingBackend>(
     Ok(())
 }
 
+/// One panel of the gas figure ([`gas_grid`]): the gas on an x-z window of cells (the plane
+/// through the slit), the walls and the IP centres in it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GasPanel {
+    /// Panel title.
+    pub title: String,
+    /// Cell edges along x of the window (one more than the cells), m.
+    pub x_nodes: Vec<f64>,
+    /// Cell edges along z, m.
+    pub z_nodes: Vec<f64>,
+    /// Gauge pressure per cell (x fastest), Pa.
+    pub pressure: Vec<f64>,
+    /// Gas velocity (u_x, u_z) per cell at its centre, m/s.
+    pub velocity: Vec<(f64, f64)>,
+    /// Wall segments ((x0, z0), (x1, z1)), m.
+    pub walls: Vec<Segment>,
+    /// IP centres (x, z) in the window, m.
+    pub ips: Vec<(f64, f64)>,
+}
+
+/// Colour of `t` in [0, 1] on a sequential map (viridis, from its published end and
+/// quarter points, interpolated linearly): dark blue at the low end, yellow at the high.
+fn sequential(t: f64) -> plotters::style::RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * 4.0;
+    let k = (x.floor() as usize).min(3);
+    let f = x - k as f64;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let mix = |u: f64, v: f64| (u + (v - u) * f).round() as u8;
+    plotters::style::RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// The gas around the slit, one panel per time side by side: gauge pressure as a colour map
+/// (one scale for all panels, from their lowest to their highest cell, with its colour bar
+/// in Pa), the gas velocity as arrows from the cell centres (one length scale for
+/// all panels: the longest arrow spans 0.9 of its stride, and its speed is appended to
+/// `title`; arrows under 5 % of it are left out), black on a white outline, walls in red, IP centres as
+/// light grey dots.
+pub fn gas_grid(path: &std::path::Path, title: &str, panels: &[GasPanel]) -> Result<(), PlotError> {
+    use plotters::prelude::*;
+    ensure_font();
+    let err = |e: &dyn std::fmt::Display| PlotError::Draw {
+        path: path.display().to_string(),
+        msg: e.to_string(),
+    };
+    let (mut pmin, mut pmax) = panels
+        .iter()
+        .flat_map(|p| &p.pressure)
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    if pmin > pmax {
+        (pmin, pmax) = (0.0, 1.0);
+    }
+    if pmax - pmin <= 1e-12 * pmax.abs().max(1.0) {
+        (pmin, pmax) = (pmin - 0.5, pmax + 0.5);
+    }
+    let range = (pmin, pmax);
+    let umax = panels
+        .iter()
+        .flat_map(|p| &p.velocity)
+        .map(|&(a, b)| a.hypot(b))
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let nc = panels.len().max(1);
+    let (pw, ph, bar, top) = (480u32, 520u32, 170u32, 40u32);
+    let staged = crate::output::atomic::Staged::new(path);
+    let tmp = staged.path().to_path_buf();
+    let root = BitMapBackend::new(&tmp, (pw * nc as u32 + bar, ph + top)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (head, body) = root.split_vertically(top);
+    let title = format!("{title}; longest arrow {umax:.3} m/s");
+    head.titled(&title, ("sans-serif", 20))
+        .map_err(|e| err(&e))?;
+    let (left, right) = body.split_horizontally(pw * nc as u32);
+    let cells = left.split_evenly((1, nc));
+    for (area, p) in cells.iter().zip(panels) {
+        draw_gas_panel(area, p, range, umax).map_err(|e| err(&e))?;
+    }
+    // The colour bar: the map against the gauge pressure it encodes.
+    let mut cb = ChartBuilder::on(&right)
+        .margin_top(38)
+        .margin_bottom(50)
+        .margin_left(10)
+        .margin_right(14)
+        .set_label_area_size(LabelAreaPosition::Right, 100)
+        .build_cartesian_2d(0.0..1.0, pmin..pmax)
+        .map_err(|e| err(&e))?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc("gauge pressure [Pa]")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let steps = 100;
+    cb.draw_series((0..steps).map(|k| {
+        let a = pmin + (pmax - pmin) * k as f64 / steps as f64;
+        let b = pmin + (pmax - pmin) * (k + 1) as f64 / steps as f64;
+        let c = sequential((k as f64 + 0.5) / steps as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], c.filled())
+    }))
+    .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    staged.commit().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+fn draw_gas_panel<DB: plotters::prelude::DrawingBackend>(
+    area: &plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    p: &GasPanel,
+    (pmin, pmax): (f64, f64),
+    umax: f64,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let e = |e: &dyn std::fmt::Display| e.to_string();
+    let (nx, nz) = (
+        p.x_nodes.len().saturating_sub(1),
+        p.z_nodes.len().saturating_sub(1),
+    );
+    if nx == 0 || nz == 0 || p.pressure.len() != nx * nz || p.velocity.len() != nx * nz {
+        return Err(format!(
+            "gas panel '{}': {} x {} cells but {} pressures and {} velocities",
+            p.title,
+            nx,
+            nz,
+            p.pressure.len(),
+            p.velocity.len()
+        ));
+    }
+    let mm = |v: f64| v * 1e3;
+    let (x0, x1) = (mm(p.x_nodes[0]), mm(p.x_nodes[nx]));
+    let (z0, z1) = (mm(p.z_nodes[0]), mm(p.z_nodes[nz]));
+    let mut chart = ChartBuilder::on(area)
+        .caption(&p.title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(62)
+        .build_cartesian_2d(x0..x1, z0..z1)
+        .map_err(|x| e(&x))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x [mm]")
+        .y_desc("z [mm]")
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|x| e(&x))?;
+    let at = |i: usize, k: usize| i + nx * k;
+    chart
+        .draw_series((0..nz).flat_map(|k| {
+            (0..nx).map(move |i| {
+                let c = sequential((p.pressure[at(i, k)] - pmin) / (pmax - pmin));
+                Rectangle::new(
+                    [
+                        (mm(p.x_nodes[i]), mm(p.z_nodes[k])),
+                        (mm(p.x_nodes[i + 1]), mm(p.z_nodes[k + 1])),
+                    ],
+                    c.filled(),
+                )
+            })
+        }))
+        .map_err(|x| e(&x))?;
+    chart
+        .draw_series(
+            p.ips
+                .iter()
+                .map(|&(x, z)| Circle::new((mm(x), mm(z)), 2, RGBColor(200, 200, 200).filled())),
+        )
+        .map_err(|x| e(&x))?;
+    for &((a0, b0), (a1, b1)) in &p.walls {
+        chart
+            .draw_series(LineSeries::new(
+                [(mm(a0), mm(b0)), (mm(a1), mm(b1))],
+                RGBColor(180, 30, 30).stroke_width(3),
+            ))
+            .map_err(|x| e(&x))?;
+    }
+    // At most ~16 arrows along the longer side; the longest spans 0.9 of the stride.
+    let stride = nx.max(nz).div_ceil(16).max(1);
+    let cell = ((x1 - x0) / nx as f64).min((z1 - z0) / nz as f64);
+    let len = 0.9 * stride as f64 * cell;
+    if umax > 0.0 {
+        let mut segs: Vec<Vec<(f64, f64)>> = vec![];
+        for k in (stride / 2..nz).step_by(stride) {
+            for i in (stride / 2..nx).step_by(stride) {
+                let (ux, uz) = p.velocity[at(i, k)];
+                let s = ux.hypot(uz);
+                if !(s.is_finite() && s > 0.05 * umax) {
+                    continue;
+                }
+                let cx = 0.5 * (mm(p.x_nodes[i]) + mm(p.x_nodes[i + 1]));
+                let cz = 0.5 * (mm(p.z_nodes[k]) + mm(p.z_nodes[k + 1]));
+                let l = len * s / umax;
+                let (dx, dz) = (ux / s * l, uz / s * l);
+                let (tx, tz) = (cx + 0.5 * dx, cz + 0.5 * dz);
+                segs.push(vec![(cx - 0.5 * dx, cz - 0.5 * dz), (tx, tz)]);
+                // Head: two strokes 25 degrees off the shaft, 0.35 of its length.
+                let hl = 0.35 * l;
+                for sgn in [-1.0f64, 1.0] {
+                    let (c, sn) = (25f64.to_radians().cos(), sgn * 25f64.to_radians().sin());
+                    let (bx, bz) = (-ux / s, -uz / s);
+                    let (hx, hz) = (bx * c - bz * sn, bx * sn + bz * c);
+                    segs.push(vec![(tx, tz), (tx + hl * hx, tz + hl * hz)]);
+                }
+            }
+        }
+        // Black on a white outline: visible on either end of the colour map.
+        for (c, w) in [(WHITE, 4), (BLACK, 2)] {
+            chart
+                .draw_series(
+                    segs.iter()
+                        .map(|s| PathElement::new(s.clone(), c.stroke_width(w))),
+                )
+                .map_err(|x| e(&x))?;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -348,6 +580,44 @@ mod tests {
         let bytes = std::fs::read(&p).unwrap();
         // PNG signature; a blank or failed render would not produce a valid file.
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        if std::env::var("GRAINSPH_KEEP_PLOTS").is_err() {
+            std::fs::remove_dir_all(&dir).ok();
+        }
+    }
+
+    /// The sequential map passes through its stops and saturates past the scale's ends.
+    #[test]
+    fn sequential_map_hits_its_stops_and_saturates() {
+        use plotters::style::RGBColor;
+        assert_eq!(sequential(0.0), RGBColor(68, 1, 84));
+        assert_eq!(sequential(0.5), RGBColor(33, 145, 140));
+        assert_eq!(sequential(1.0), RGBColor(253, 231, 37));
+        assert_eq!(sequential(-3.0), sequential(0.0));
+        assert_eq!(sequential(7.0), sequential(1.0));
+        assert_eq!(sequential(f64::NAN), sequential(0.0));
+    }
+
+    #[test]
+    fn gas_grid_writes_a_png_and_refuses_a_ragged_panel() {
+        let dir = std::env::temp_dir().join(format!("grainsph-gasfig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("g.png");
+        let nodes: Vec<f64> = (0..=10).map(|i| 0.002 * i as f64).collect();
+        let panel = GasPanel {
+            title: "t = 0.10 s".into(),
+            x_nodes: nodes.clone(),
+            z_nodes: nodes,
+            pressure: (0..100).map(|i| i as f64 - 50.0).collect(),
+            velocity: (0..100).map(|i| (0.01 * i as f64, -0.1)).collect(),
+            walls: vec![((0.0, 0.01), (0.008, 0.01))],
+            ips: vec![(0.005, 0.015)],
+        };
+        gas_grid(&p, "gas", &[panel.clone(), panel.clone()]).unwrap();
+        assert_eq!(&std::fs::read(&p).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+        let mut bad = panel;
+        bad.pressure.pop();
+        let e = gas_grid(&dir.join("bad.png"), "gas", &[bad]).unwrap_err();
+        assert!(e.to_string().contains("99 pressures"), "{e}");
         if std::env::var("GRAINSPH_KEEP_PLOTS").is_err() {
             std::fs::remove_dir_all(&dir).ok();
         }

@@ -774,6 +774,14 @@ impl AirCoupling {
     pub fn interval_end(&self) -> f64 {
         self.t_b
     }
+
+    /// The time the gas fields belong to: the gas advances over a whole interval at its
+    /// start, with the IPs frozen there, so inside [t_a, t_b] its velocity and pressure are
+    /// those at t_b, and its voidage that of the IPs at t_a (None before the first interval:
+    /// the gas is still as built, at rest and at voidage 1).
+    pub fn fields_time(&self) -> Option<f64> {
+        self.started.then_some(self.t_b)
+    }
 }
 
 impl Coupling for AirCoupling {
@@ -813,6 +821,10 @@ impl Coupling for AirCoupling {
 
     fn save_state(&self) -> Option<serde_json::Value> {
         serde_json::to_value(self.state()).ok()
+    }
+
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        Some(self)
     }
 
     fn report(&self) -> serde_json::Value {

@@ -750,6 +750,29 @@ impl Gas {
         div
     }
 
+    /// The gas velocity at the cell centres, m/s: per component the mean of the two face
+    /// values of the cell along that axis (cell index order, axis 0 fastest). On a face
+    /// closed by a wall the face value is 0, so a cell beside a wall gets half its open
+    /// face's value along that axis.
+    pub fn cell_velocity(&self) -> Vec<[f64; 3]> {
+        let g = &self.grid;
+        let mut out = vec![[0.0; 3]; g.cells()];
+        for c2 in 0..g.n[2] {
+            for c1 in 0..g.n[1] {
+                for c0 in 0..g.n[0] {
+                    let c = [c0, c1, c2];
+                    let v = &mut out[g.cell(c)];
+                    for a in 0..3 {
+                        let lo = self.u[a][g.face(a, c)];
+                        let hi = self.u[a][g.face(a, add(c, E[a]))];
+                        v[a] = 0.5 * (lo + hi);
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Gas momentum sum over interior faces of rho_a Phi_f u V (kg m/s).
     pub fn momentum(&self) -> Vector3<f64> {
         let g = &self.grid;
@@ -921,5 +944,48 @@ impl SpdOperator for Poisson<'_> {
     }
     fn singular(&self) -> bool {
         self.singular
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A face field linear in position along each axis (u_a = c_a + s_a x_a on the faces of
+    /// component a) is interpolated to its value at the cell centres: the mean of two faces
+    /// is exact for a linear function (to the round-off of the positions, 1e-15 here).
+    #[test]
+    fn cell_velocity_of_a_linear_face_field_is_its_centre_value() {
+        let cfg = AirConfig::air(0.01);
+        let mut g = Gas::new(&cfg, [0.0; 3], [0.04, 0.03, 0.02], false, Vector3::zeros()).unwrap();
+        assert_eq!(g.grid.n, [4, 3, 2]);
+        let (c, sl) = ([0.3, -0.2, 0.7], [5.0, -3.0, 2.0]);
+        for a in 0..3 {
+            let m = g.grid.fdims(a);
+            for j2 in 0..m[2] {
+                for j1 in 0..m[1] {
+                    for j0 in 0..m[0] {
+                        let f = [j0, j1, j2];
+                        let x = g.grid.point(Some(a), f)[a];
+                        let i = g.grid.face(a, f);
+                        g.u[a][i] = c[a] + sl[a] * x;
+                    }
+                }
+            }
+        }
+        let v = g.cell_velocity();
+        assert_eq!(v.len(), 24);
+        for c2 in 0..2 {
+            for c1 in 0..3 {
+                for c0 in 0..4 {
+                    let x = g.grid.point(None, [c0, c1, c2]);
+                    let got = v[g.grid.cell([c0, c1, c2])];
+                    for a in 0..3 {
+                        let want = c[a] + sl[a] * x[a];
+                        assert!((got[a] - want).abs() < 1e-15, "{a} {got:?} {want}");
+                    }
+                }
+            }
+        }
     }
 }

@@ -1,7 +1,9 @@
 //! Output files: samples (CSV or HDF5 with provenance), HDF5 + XDMF particle time series for
-//! ParaView, and JSON summaries.
+//! ParaView, the air runs' cell-centred gas series beside them (HDF5 + XDMF on a rectilinear
+//! grid, [`gas`]), and JSON summaries.
 
 pub mod atomic;
+pub mod gas;
 pub mod particles;
 mod samples;
 

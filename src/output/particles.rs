@@ -56,7 +56,7 @@ pub struct SeriesWriter {
     index: Vec<FrameIndex>,
 }
 
-fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
+pub(super) fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
     move |e| OutputError::Hdf5 {
         path: path.to_path_buf(),
         msg: e.to_string(),
@@ -64,7 +64,7 @@ fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
 }
 
 /// Write the text attribute `name` = `value` on a file, group or dataset.
-fn text_attr(
+pub(super) fn text_attr(
     loc: &hdf5::Location,
     name: &str,
     value: &str,

@@ -190,6 +190,12 @@ pub struct Outputs {
     pub series: String,
     /// Its XDMF.
     pub xdmf: String,
+    /// The gas series at the same frames (air runs: `NAME-gas.h5`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gas_series: Option<String>,
+    /// Its XDMF (`NAME-gas.xdmf`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gas_xdmf: Option<String>,
     /// `checkpoint.json`.
     pub checkpoint: String,
 }
@@ -527,6 +533,9 @@ impl Summary {
                     .as_ref()
                     .map_or(Value::Null, |m| j(m.rel_error))
             );
+        }
+        if let Some(g) = &self.outputs.gas_series {
+            r += &format!("\ngas series {g}");
         }
         for x in &self.figures {
             r += &format!("\nfigure {x}");

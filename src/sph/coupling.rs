@@ -55,6 +55,11 @@ pub trait Coupling: Send {
     fn save_state(&self) -> Option<serde_json::Value> {
         None
     }
+    /// The coupling as [`std::any::Any`], so a caller that knows the concrete phase (the
+    /// runner writing the air's gas fields) can read it (None: not offered).
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        None
+    }
 }
 
 /// An ODE system with a frozen extra acceleration added to every evaluation.

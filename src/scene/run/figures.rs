@@ -309,3 +309,113 @@ pub(super) fn plate_stress(path: &Path, pr: &measure::PlateProfile) -> Result<()
     )?;
     Ok(())
 }
+
+/// The gas figure's panel of the current state: the x-z plane through the slit (mid-y: the
+/// middle cell layer, or the mean of the two middle ones when the grid has an even count),
+/// on a window of cells around the slit opening (1.5 slit widths, at least 8 cells, each way
+/// from its centre on the floor, within the domain); the whole x-z plane without a slit.
+pub(super) fn gas_panel(
+    s: &Solver<AnyLaw>,
+    air: &crate::air::AirCoupling,
+    scene: &Scene,
+    h0: f64,
+    slit: &Option<(String, f64, f64, f64, f64, f64)>,
+    title: String,
+) -> plot::GasPanel {
+    let gas = &air.gas;
+    let g = &gas.grid;
+    let (lo, d, n) = (g.lo, g.d, g.n);
+    // Cell ranges [i0, i1) along x and [k0, k1) along z.
+    let span = |a: usize, c: f64, half: f64| {
+        let i0 = ((c - half - lo[a]) / d[a]).floor().max(0.0) as usize;
+        let i1 = (((c + half - lo[a]) / d[a]).ceil().max(0.0) as usize).min(n[a]);
+        (i0.min(i1.saturating_sub(1)), i1.max(1))
+    };
+    let ((i0, i1), (k0, k1)) = match slit {
+        Some((_, z, _, _, xc, w)) => {
+            let half_x = (1.5 * w).max(8.0 * d[0]);
+            let half_z = (1.5 * w).max(8.0 * d[2]);
+            (span(0, *xc, half_x), span(2, *z, half_z))
+        }
+        None => ((0, n[0]), (0, n[2])),
+    };
+    let layers: Vec<usize> = if n[1] % 2 == 1 {
+        vec![n[1] / 2]
+    } else {
+        vec![n[1] / 2 - 1, n[1] / 2]
+    };
+    let vel = gas.cell_velocity();
+    let (nx, nz) = (i1 - i0, k1 - k0);
+    let mut pressure = Vec::with_capacity(nx * nz);
+    let mut velocity = Vec::with_capacity(nx * nz);
+    for k in k0..k1 {
+        for i in i0..i1 {
+            let (mut p, mut ux, mut uz) = (0.0, 0.0, 0.0);
+            for &j in &layers {
+                let c = g.cell([i, j, k]);
+                p += gas.p[c];
+                ux += vel[c][0];
+                uz += vel[c][2];
+            }
+            let m = layers.len() as f64;
+            pressure.push(p / m);
+            velocity.push((ux / m, uz / m));
+        }
+    }
+    let x_nodes: Vec<f64> = (i0..=i1).map(|i| lo[0] + i as f64 * d[0]).collect();
+    let z_nodes: Vec<f64> = (k0..=k1).map(|k| lo[2] + k as f64 * d[2]).collect();
+    let (xa, xb, za, zb) = (x_nodes[0], x_nodes[nx], z_nodes[0], z_nodes[nz]);
+    // The IPs in the window (in 3D the slice |y - y_c| < 1.5 h0, as the snapshots).
+    let three_d = scene.domain.dimension == Dimensionality::ThreeD;
+    let yc = 0.5 * (scene.domain.min[1].si + scene.domain.max[1].si);
+    let p = s.particles();
+    let ips =
+        p.x.iter()
+            .filter(|x| !three_d || (x.y - yc).abs() < 1.5 * h0)
+            .filter(|x| x.x >= xa && x.x <= xb && x.z >= za && x.z <= zb)
+            .map(|x| (x.x, x.z))
+            .collect();
+    // Walls clipped to the window (a segment wholly outside it is left out).
+    let walls = wall_segments(s.boundaries())
+        .into_iter()
+        .filter_map(|((ax, az), (bx, bz))| {
+            let clip = |v: f64, a: f64, b: f64| v.clamp(a, b);
+            let inside =
+                ax.max(bx) >= xa && ax.min(bx) <= xb && az.max(bz) >= za && az.min(bz) <= zb;
+            inside.then(|| {
+                (
+                    (clip(ax, xa, xb), clip(az, za, zb)),
+                    (clip(bx, xa, xb), clip(bz, za, zb)),
+                )
+            })
+        })
+        .collect();
+    plot::GasPanel {
+        title,
+        x_nodes,
+        z_nodes,
+        pressure,
+        velocity,
+        walls,
+        ips,
+    }
+}
+
+/// The gas figure of an air run (`gas-slit.png`): its panels so far, one per snapshot time.
+pub(super) fn draw_gas_figure(
+    path: &Path,
+    scene: &Scene,
+    panels: &[plot::GasPanel],
+) -> Result<(), RunError> {
+    let yc = 0.5 * (scene.domain.min[1].si + scene.domain.max[1].si);
+    let plane = match scene.domain.dimension {
+        Dimensionality::TwoD => String::new(),
+        _ => format!(" at y = {:.1} mm", yc * 1e3),
+    };
+    let title = format!(
+        "{}: gas pressure (colour) and velocity (arrows){plane}",
+        scene.name
+    );
+    plot::gas_grid(path, &title, panels)?;
+    Ok(())
+}

@@ -1,9 +1,11 @@
-//! The HDF5 + XDMF particle series (opened or reopened per segment), its frames, and the
-//! discharge samples.
+//! The HDF5 + XDMF particle series (opened or reopened per segment), its frames, the gas
+//! series beside it in air runs, and the discharge samples.
 
 use super::state::RunState;
 use super::RunError;
+use crate::air::AirCoupling;
 use crate::law::ConstitutiveLaw;
+use crate::output::gas::{CellGrid, GasFrame, GasSeriesWriter};
 use crate::output::particles::{Frame, SeriesWriter};
 use crate::output::OutputError;
 use crate::sph::Solver;
@@ -216,4 +218,81 @@ pub(super) fn open_series(
         }
     };
     Ok((series, base))
+}
+
+/// The air coupling of the solver, when the scene has air.
+pub(super) fn air_of<L: ConstitutiveLaw>(s: &Solver<L>) -> Option<&AirCoupling> {
+    s.coupling()
+        .and_then(|c| c.as_any())
+        .and_then(|a| a.downcast_ref::<AirCoupling>())
+}
+
+/// The gas series' grid: the air coupling's.
+fn cell_grid(air: &AirCoupling) -> CellGrid {
+    let g = air.grid();
+    CellGrid {
+        n: g.n,
+        d: g.d,
+        lo: g.lo,
+    }
+}
+
+/// The gas series of this segment beside the particle series (None without air):
+/// `OUT/NAME-gas.h5`, reopened by a resumed run at the checkpoint's gas frame count as the
+/// particle series is; one that is gone (or a checkpoint that does not count gas frames)
+/// starts a new segment file `OUT/NAME-resumeK-gas.h5`.
+pub(super) fn open_gas_series<L: ConstitutiveLaw>(
+    out: &Path,
+    name: &str,
+    rs: &mut RunState,
+    solver: &Solver<L>,
+    ambient_pa: f64,
+    provenance: &str,
+    quiet: bool,
+) -> Result<Option<GasSeriesWriter>, RunError> {
+    let Some(air) = air_of(solver) else {
+        return Ok(None);
+    };
+    let grid = cell_grid(air);
+    let base = out.join(format!("{name}-gas"));
+    if let Some(n) = rs.gas_frames_written {
+        if rs.segment > 0 && base.with_extension("h5").exists() {
+            return Ok(Some(GasSeriesWriter::reopen(&base, grid, n)?));
+        }
+    }
+    let base = if rs.segment > 0 {
+        let b = out.join(format!("{name}-resume{}-gas", rs.segment));
+        if !quiet {
+            eprintln!(
+                "note: {} is not this run's gas series to append to: gas frames from t = {:.6} s go to {}",
+                base.with_extension("h5").display(),
+                solver.time(),
+                b.with_extension("h5").display()
+            );
+        }
+        b
+    } else {
+        base
+    };
+    rs.gas_frames_written = Some(0);
+    Ok(Some(GasSeriesWriter::create(
+        &base, grid, provenance, ambient_pa,
+    )?))
+}
+
+/// Write the gas fields of the current state as the frame at `time` (the particle frame's).
+pub(super) fn write_gas_frame(
+    w: &mut GasSeriesWriter,
+    air: &AirCoupling,
+    time: f64,
+) -> Result<(), OutputError> {
+    let gas = &air.gas;
+    let velocity = gas.cell_velocity();
+    w.write(&GasFrame {
+        time,
+        gas_time: air.fields_time().unwrap_or(time),
+        pressure: &gas.p,
+        voidage: &gas.phi,
+        velocity: &velocity,
+    })
 }

@@ -1,5 +1,6 @@
 //! The scene runner behind `grainsph run`: builds particles, walls and solver settings from a
-//! loaded scene, runs its stages with a progress bar, writes the HDF5 + XDMF series, snapshots,
+//! loaded scene, runs its stages with a progress bar, writes the HDF5 + XDMF series (and an air
+//! run's gas series beside it), snapshots,
 //! checkpoints, the measurements and `summary.json` (the typed [`Summary`]). Layout of the
 //! outputs: `docs/scenes.md`.
 //!
@@ -11,11 +12,12 @@
 //! - `state.rs`: the runner's checkpointed state: a new run's start, reading and checking it
 //!   on resume (with the air coupling's state), the failure checkpoint;
 //! - `stages.rs`: the stage loop (gates, end conditions, steps, pours, outputs, checkpoints);
-//! - `frames.rs`: the particle series (created, or reopened on resume) and its frames,
-//!   discharge samples;
+//! - `frames.rs`: the particle series (created, or reopened on resume) and its frames, the
+//!   gas series of an air run at the same frames, discharge samples;
 //! - `measure.rs`: the end measurements (discharge, stream, repose, heaps, pile);
 //! - `summary.rs`: the [`Summary`] from the end state;
-//! - `figures.rs`: snapshots, the measurements' figures, [`compare`].
+//! - `figures.rs`: snapshots, the gas around the slit (air runs), the measurements' figures,
+//!   [`compare`].
 
 mod figures;
 mod frames;
@@ -37,7 +39,7 @@ use crate::law::AnyLaw;
 use crate::output::OutputError;
 use crate::plot::PlotError;
 use crate::sph::SphError;
-use frames::open_series;
+use frames::{open_gas_series, open_series};
 use nalgebra::Vector3;
 use serde_json::{json, Value};
 use stages::{run_stages, LoopEnd, StageCtx};
@@ -298,6 +300,16 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
         opts.quiet,
         solver.time(),
     )?;
+    // Air runs: the gas fields at the same frames, beside the particle series.
+    let mut gas = open_gas_series(
+        out,
+        &scene.name,
+        &mut rs,
+        &solver,
+        scene.air.as_ref().map_or(0.0, |a| a.pressure.si),
+        &provenance.to_string(),
+        opts.quiet,
+    )?;
     let slit = slit_of(&scene);
     let z_floor = slit.as_ref().map(|s| s.1);
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
@@ -316,7 +328,7 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
         has_gates,
         wall_start,
     };
-    let (end, stage_mark) = run_stages(&cx, &mut solver, &mut rs, &mut series)?;
+    let (end, stage_mark) = run_stages(&cx, &mut solver, &mut rs, &mut series, &mut gas)?;
     let (interrupted, stopped_early) = (end == LoopEnd::Interrupted, end == LoopEnd::Stopped);
     // The run's wall time and the open stage's share read off one instant, so a resumed
     // run's stages never sum to more than its wall time.
@@ -329,9 +341,16 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
     saved.air = solver.coupling().and_then(|c| c.save_state());
     saved.wall_time_before = wall;
     saved.frames_written = Some(series.frames());
+    saved.gas_frames_written = gas.as_ref().map(|g| g.frames());
     saved.wall_split.stage_now += stage_open;
     let series_path = series.h5_path().to_path_buf();
     series.finish()?;
+    let gas_paths = gas
+        .as_ref()
+        .map(|g| (g.h5_path().to_path_buf(), g.xdmf_path().to_path_buf()));
+    if let Some(g) = gas {
+        g.finish()?;
+    }
     // The end figures join the snapshots (the final checkpoint lists only the latter, so a
     // resumed finished run draws the end figures once).
     let figures = std::mem::take(&mut rs.figures);
@@ -362,6 +381,7 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
             wall_s: wall,
             series_path: &series_path,
             base: &base,
+            gas_paths: gas_paths.as_ref(),
             ck_path: &ck_path,
             slit: &slit,
             has_gates,

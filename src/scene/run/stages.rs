@@ -1,14 +1,15 @@
 //! The stage loop: gates, end conditions (caps, rest rules), steps, pours, the plate's
 //! impulse, discharge samples, particle frames, snapshots, checkpoints and progress.
 
-use super::figures::draw_snapshot;
-use super::frames::{discharged_mass, frame_fields};
+use super::figures::{draw_gas_figure, draw_snapshot, gas_panel};
+use super::frames::{air_of, discharged_mass, frame_fields, write_gas_frame};
 use super::setup::rho_of_pour;
 use super::state::{catch_up, save_failure, RunState};
 use super::walls::first_plate;
 use super::{write_json, RunError, RunOptions, WALL_CHECKPOINT_S};
 use crate::law::AnyLaw;
 use crate::measure;
+use crate::output::gas::GasSeriesWriter;
 use crate::output::particles::SeriesWriter;
 use crate::scene::schema::*;
 use crate::sph::{Checkpoint, Solver};
@@ -57,13 +58,15 @@ pub(super) fn max_speed(s: &Solver<AnyLaw>) -> f64 {
         .sqrt()
 }
 
-/// Run the stages from `rs.stage` on; returns how the loop ended and the mark of the stage
-/// wall time not yet folded into `rs.wall_split`.
+/// Run the stages from `rs.stage` on, writing the particle frames to `series` and, in an air
+/// run, the gas fields at the same frames to `gas`; returns how the loop ended and the mark
+/// of the stage wall time not yet folded into `rs.wall_split`.
 pub(super) fn run_stages(
     cx: &StageCtx,
     solver: &mut Solver<AnyLaw>,
     rs: &mut RunState,
     series: &mut SeriesWriter,
+    gas: &mut Option<GasSeriesWriter>,
 ) -> Result<(LoopEnd, Instant), RunError> {
     let StageCtx {
         opts,
@@ -200,6 +203,10 @@ pub(super) fn run_stages(
                     scene.domain.dimension == Dimensionality::TwoD,
                 )
                 .write(series)?;
+                // The gas fields at the same frame (the same time), beside it.
+                if let (Some(w), Some(air)) = (gas.as_mut(), air_of(solver)) {
+                    write_gas_frame(w, air, t)?;
+                }
                 if let (Some(sl), Some(_)) = (&slit, rs.t_open) {
                     let p = solver.particles();
                     let half = 0.5 * (sl.3 - sl.2);
@@ -227,6 +234,23 @@ pub(super) fn run_stages(
                             let f = out.join(format!("snapshot-{:.3}s.png", ts.si));
                             draw_snapshot(&f, solver, scene, h0, t - t_ref, has_gates)?;
                             rs.figures.push(f.display().to_string());
+                            // Air runs: the gas around the slit at the snapshot times, one
+                            // panel per time, redrawn with every new one.
+                            if let Some(air) = air_of(solver) {
+                                let title = if has_gates {
+                                    format!("t = {:.2} s after opening", t - t_ref)
+                                } else {
+                                    format!("t = {:.2} s", t - t_ref)
+                                };
+                                rs.gas_panels
+                                    .push(gas_panel(solver, air, scene, h0, slit, title));
+                                let g = out.join("gas-slit.png");
+                                draw_gas_figure(&g, scene, &rs.gas_panels)?;
+                                let name = g.display().to_string();
+                                if !rs.figures.contains(&name) {
+                                    rs.figures.push(name);
+                                }
+                            }
                             rs.wall_split.snapshots += w0.elapsed().as_secs_f64();
                         }
                     }
@@ -260,6 +284,7 @@ pub(super) fn run_stages(
                 rs.air = solver.coupling().and_then(|c| c.save_state());
                 rs.wall_time_before += seg_wall;
                 rs.frames_written = Some(series.frames());
+                rs.gas_frames_written = gas.as_ref().map(|g| g.frames());
                 write_json(ck_path, &rs)?;
                 rs.wall_split.checkpoint += last_ck_wall.elapsed().as_secs_f64();
                 rs.air = None;

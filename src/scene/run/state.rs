@@ -66,6 +66,12 @@ pub(super) struct RunState {
     /// drops the frames written after it and appends (None: a new series segment).
     #[serde(default)]
     pub(super) frames_written: Option<usize>,
+    /// Frames in the gas series at the checkpoint (air runs; None: a new gas segment).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) gas_frames_written: Option<usize>,
+    /// The gas figure's panels so far, one per snapshot time (air runs with figures).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub(super) gas_panels: Vec<crate::plot::GasPanel>,
 }
 
 impl RunState {
@@ -345,6 +351,8 @@ pub(super) fn start(
                 figures: vec![],
                 wall_split: WallSplit::default(),
                 frames_written: Some(0),
+                gas_frames_written: None,
+                gas_panels: vec![],
             };
             (s, rs)
         }

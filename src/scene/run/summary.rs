@@ -31,6 +31,8 @@ pub(super) struct SummaryCtx<'a> {
     pub series_path: &'a Path,
     /// The series' path without extension (its `.xdmf` beside it).
     pub base: &'a Path,
+    /// The gas series' HDF5 and XDMF (air runs).
+    pub gas_paths: Option<&'a (std::path::PathBuf, std::path::PathBuf)>,
     pub ck_path: &'a Path,
     /// The scene's first slit floor ([`super::walls::slit_of`]).
     pub slit: &'a Option<(String, f64, f64, f64, f64, f64)>,
@@ -166,6 +168,8 @@ pub(super) fn summarize(
         outputs: Outputs {
             series: cx.series_path.display().to_string(),
             xdmf: cx.base.with_extension("xdmf").display().to_string(),
+            gas_series: cx.gas_paths.map(|p| p.0.display().to_string()),
+            gas_xdmf: cx.gas_paths.map(|p| p.1.display().to_string()),
             checkpoint: cx.ck_path.display().to_string(),
         },
         snapshots_missed: missed,
