@@ -701,7 +701,9 @@ fn comparable(mut s: Value, dir: &Path) -> Value {
 /// resumed once more after it finished, writes the summary of the uninterrupted run (wall
 /// times aside: stream frames, clamp, rebuild and penetration counters cover the whole run)
 /// and one series holding the uninterrupted run's frames bit for bit: no overlapping or
-/// empty segments. With and without air.
+/// empty segments. With and without air: with air the gas series beside it likewise holds
+/// the uninterrupted run's gas frames (count, times, values) bit for bit; without air no gas
+/// file is written.
 #[test]
 fn a_resumed_run_writes_the_uninterrupted_summary_and_series() {
     let cases: [(&str, &[&str], [f64; 2]); 2] = [
@@ -782,21 +784,53 @@ fn a_resumed_run_writes_the_uninterrupted_summary_and_series() {
         assert_eq!(comparable(sa.clone(), &a), comparable(sb, &b), "{file}");
         let again = resume(None);
         assert_eq!(comparable(sa.clone(), &a), comparable(again, &b), "{file}");
-        let series: Vec<_> = std::fs::read_dir(&b)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .filter(|n| n.ends_with(".h5"))
-            .collect();
-        assert_eq!(series, [format!("{name}.h5")], "{file}");
-        assert!(
-            frames_a == series_frames(&b.join(format!("{name}.h5"))),
-            "{file}"
-        );
-        assert_eq!(
-            std::fs::read_to_string(a.join(format!("{name}.xdmf"))).unwrap(),
-            std::fs::read_to_string(b.join(format!("{name}.xdmf"))).unwrap(),
-            "{file}"
-        );
+        // One particle series, and with air one gas series beside it (none without air:
+        // no gas file of any kind, nor a gas entry in the outputs).
+        let air = sa.get("air").is_some();
+        for dir in [&a, &b] {
+            let mut files: Vec<_> = std::fs::read_dir(dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+                .filter(|n| n.ends_with(".h5") || n.ends_with(".xdmf"))
+                .collect();
+            files.sort();
+            let want = if air {
+                vec![
+                    format!("{name}-gas.h5"),
+                    format!("{name}-gas.xdmf"),
+                    format!("{name}.h5"),
+                    format!("{name}.xdmf"),
+                ]
+            } else {
+                vec![format!("{name}.h5"), format!("{name}.xdmf")]
+            };
+            assert_eq!(files, want, "{file}");
+        }
+        assert_eq!(sa["outputs"].get("gas_series").is_some(), air, "{file}");
+        let mut series = vec![String::new()];
+        if air {
+            series.push("-gas".into());
+        }
+        for sfx in series {
+            // The resumed run's series (particles; with air the gas too) holds the
+            // uninterrupted run's frames bit for bit: the same count, times and values.
+            let h5 = format!("{name}{sfx}.h5");
+            let fa = series_frames(&a.join(&h5));
+            let fb = series_frames(&b.join(&h5));
+            assert_eq!(fa.len(), frames_a.len(), "{file} {h5}");
+            assert_eq!(
+                fa.iter().map(|f| f.0).collect::<Vec<_>>(),
+                fb.iter().map(|f| f.0).collect::<Vec<_>>(),
+                "{file} {h5}: frame times"
+            );
+            assert!(fa == fb, "{file} {h5}");
+            let xdmf = format!("{name}{sfx}.xdmf");
+            assert_eq!(
+                std::fs::read_to_string(a.join(&xdmf)).unwrap(),
+                std::fs::read_to_string(b.join(&xdmf)).unwrap(),
+                "{file} {xdmf}"
+            );
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

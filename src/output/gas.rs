@@ -396,8 +396,8 @@ mod tests {
         assert_eq!(v.shape(), [4, 2, 3, 3]);
         assert_eq!(v.read_raw::<f64>().unwrap(), u.as_flattened());
         // Element (k, j, i) of the 3-D array is cell i + nx (j + ny k).
-        let a = ds.read::<f64, hdf5::Ix3>().unwrap();
-        assert_eq!(a[[3, 1, 2]], p[2 + 3 * (1 + 2 * 3)]);
+        let a = ds.read_dyn::<f64>().unwrap();
+        assert_eq!(a[[3usize, 1, 2].as_slice()], p[2 + 3 * (1 + 2 * 3)]);
         for (name, unit) in [("pressure", "Pa"), ("voidage", "1"), ("velocity", "m/s")] {
             let s: VarLenUnicode = g
                 .dataset(name)
