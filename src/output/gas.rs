@@ -37,7 +37,7 @@ impl CellGrid {
         self.n[0] * self.n[1] * self.n[2]
     }
 
-    /// Node coordinates along axis `a` (n[a] + 1 of them), m.
+    /// Node coordinates along axis `a` (`n[a] + 1` of them), m.
     pub fn nodes(&self, a: usize) -> Vec<f64> {
         (0..=self.n[a])
             .map(|i| self.lo[a] + i as f64 * self.d[a])
