@@ -133,3 +133,41 @@ fn a_failed_run_write_is_an_error_naming_the_file() {
     assert!(stray.is_empty(), "{stray:?}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// An air run whose gas series cannot be written (its first frame, 8,000 cells x 5 values =
+/// 320 KB, past a 200 KiB limit that the first particle frame of 340 IPs stays under) exits
+/// non-zero naming the gas file, and leaves no temporary file.
+#[test]
+fn a_failed_gas_write_is_an_error_naming_the_gas_file() {
+    let d = tmp("gas");
+    let out = d.join("out");
+    let scene = root().join("examples/hopper-air-preview.toml");
+    let (code, err) = limited(
+        200,
+        &[
+            "run",
+            scene.to_str().unwrap(),
+            "--no-figures",
+            "--quiet",
+            "--threads",
+            "1",
+            "--set",
+            "stages.settle.duration=\"5 ms\"",
+            "--set",
+            "stages.discharge.duration=\"5 ms\"",
+            "-o",
+            "out",
+        ],
+        &d,
+    );
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains("hopper-air-preview-gas.h5"), "{err}");
+    assert!(!out.join("summary.json").exists());
+    let stray: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp."))
+        .collect();
+    assert!(stray.is_empty(), "{stray:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
