@@ -45,7 +45,7 @@ fn set_overrides_a_nested_key_and_a_stage_by_name() {
     )
     .unwrap();
     match &l.scene.geometry["slit"] {
-        Part::SlitFloor { width, .. } => assert_eq!(width.si, 0.008),
+        Part::SlitFloor(f) => assert_eq!(f.width.si, 0.008),
         p => panic!("slit is {p:?}"),
     }
     assert_eq!(l.scene.stages[1].duration.unwrap().si, 0.5);

@@ -4,6 +4,7 @@
 
 pub mod build;
 pub mod estimate;
+pub mod parts;
 pub mod presets;
 pub mod run;
 pub mod schema;

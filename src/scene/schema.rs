@@ -125,71 +125,7 @@ fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
 }
 
-/// A solid part. Friction is the Coulomb wall friction coefficient mu_w.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Part {
-    /// An open-topped rectangular container (side walls and a floor) occupying [min, max].
-    /// With `gate`, a stage that opens it removes its side walls at once and keeps its floor
-    /// (a released block: the fixed-base repose test; material flows off the floor's edges).
-    Box {
-        /// Lower corner.
-        min: [Length; 3],
-        /// Upper corner.
-        max: [Length; 3],
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-        /// Side walls removed by a stage's `open`.
-        #[serde(default)]
-        gate: bool,
-    },
-    /// A horizontal floor at height `z` spanning [x_min, x_max] with a slit of `width` centred
-    /// at `center` (full depth). With `gate`, the slit is closed until a stage opens it.
-    SlitFloor {
-        /// Height of the floor.
-        z: Length,
-        /// Floor extent in x.
-        x_min: Length,
-        /// Floor extent in x.
-        x_max: Length,
-        /// Slit centre (x).
-        center: Length,
-        /// Slit width.
-        width: Length,
-        /// Closed until opened by a stage.
-        #[serde(default)]
-        gate: bool,
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-    },
-    /// A horizontal floor at height `z` with a circular orifice.
-    OrificeFloor {
-        /// Height.
-        z: Length,
-        /// Orifice centre (x, y).
-        center: [Length; 2],
-        /// Orifice diameter.
-        diameter: Length,
-        /// Closed until opened by a stage.
-        #[serde(default)]
-        gate: bool,
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-    },
-    /// A circular horizontal plate (material falls off its edge).
-    Plate {
-        /// Centre of the top face.
-        center: [Length; 3],
-        /// Diameter.
-        diameter: Length,
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-    },
-}
+pub use super::parts::Part;
 
 /// A source of material.
 #[derive(Debug, Clone, Deserialize, Serialize)]

@@ -3,7 +3,7 @@
 use super::schema::*;
 use super::{LoadedScene, SceneError};
 
-type Aabb = ([f64; 3], [f64; 3]);
+use super::parts::{Aabb, CheckCtx};
 
 fn si3(v: &[super::units::Length; 3]) -> [f64; 3] {
     [v[0].si, v[1].si, v[2].si]
@@ -11,36 +11,6 @@ fn si3(v: &[super::units::Length; 3]) -> [f64; 3] {
 
 fn overlap(a: &Aabb, b: &Aabb) -> bool {
     (0..3).all(|k| a.0[k] < b.1[k] && b.0[k] < a.1[k])
-}
-
-/// Bounding box of a part's solid (a zero-thickness floor or plate gets its plane only).
-fn part_box(p: &Part, dom: &Aabb) -> Aabb {
-    match p {
-        Part::Box { min, max, .. } => (si3(min), si3(max)),
-        Part::SlitFloor {
-            z, x_min, x_max, ..
-        } => ([x_min.si, dom.0[1], z.si], [x_max.si, dom.1[1], z.si]),
-        Part::OrificeFloor { z, .. } => ([dom.0[0], dom.0[1], z.si], [dom.1[0], dom.1[1], z.si]),
-        Part::Plate {
-            center, diameter, ..
-        } => {
-            let r = diameter.si / 2.0;
-            let c = si3(center);
-            ([c[0] - r, c[1] - r, c[2]], [c[0] + r, c[1] + r, c[2]])
-        }
-    }
-}
-
-/// Does a horizontal plane part cut through the interior of the box `b`?
-fn cuts(p: &Part, dom: &Aabb, b: &Aabb) -> bool {
-    let pb = part_box(p, dom);
-    match p {
-        Part::Box { .. } => false,
-        _ => {
-            let z = pb.0[2];
-            z > b.0[2] && z < b.1[2] && (0..2).all(|k| pb.0[k] < b.1[k] && b.0[k] < pb.1[k])
-        }
-    }
 }
 
 pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
@@ -130,54 +100,27 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             .filter(|&k| !(two_d && k == 1))
             .all(|k| b.0[k] >= dom.0[k] - tol && b.1[k] <= dom.1[k] + tol)
     };
+    let pcx = CheckCtx {
+        scene: s,
+        dom,
+        two_d,
+    };
+    let part_err = |(key, msg): (String, String)| bad(&key, msg);
     for (name, p) in &s.geometry {
         let key = format!("geometry.{name}");
-        let pb = part_box(p, &dom);
+        let part = p.kind();
+        let pb = part.bounds(&key, &pcx).map_err(part_err)?;
         if !inside(&pb) {
             return Err(bad(&key, format!("lies outside the domain {dom:?}")));
         }
-        let fr = match p {
-            Part::Box { friction, .. }
-            | Part::SlitFloor { friction, .. }
-            | Part::OrificeFloor { friction, .. }
-            | Part::Plate { friction, .. } => *friction,
-        };
+        let fr = part.friction();
         if !(0.0..=2.0).contains(&fr) {
             return Err(bad(
                 &format!("{key}.friction"),
                 format!("must be in [0, 2], got {fr}"),
             ));
         }
-        match p {
-            Part::SlitFloor {
-                x_min,
-                x_max,
-                center,
-                width,
-                ..
-            } => {
-                positive(&format!("{key}.width"), width.si)?;
-                if center.si - width.si / 2.0 < x_min.si || center.si + width.si / 2.0 > x_max.si {
-                    return Err(bad(
-                        &format!("{key}.width"),
-                        "the slit does not fit in the floor".into(),
-                    ));
-                }
-                if width.si < 5.0 * s.grains.diameter.si {
-                    return Err(bad(
-                        &format!("{key}.width"),
-                        format!(
-                            "{} m is under 5 grain diameters: a real slit would jam",
-                            width.si
-                        ),
-                    ));
-                }
-            }
-            Part::OrificeFloor { diameter, .. } | Part::Plate { diameter, .. } => {
-                positive(&format!("{key}.diameter"), diameter.si)?
-            }
-            Part::Box { .. } => {}
-        }
+        part.validate(&key, &pcx).map_err(part_err)?;
     }
     let mut fills: Vec<(String, Aabb)> = vec![];
     for (name, src) in &s.sources {
@@ -200,7 +143,7 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
                     return Err(bad(&key, "fill region lies outside the domain".into()));
                 }
                 for (pn, p) in &s.geometry {
-                    if cuts(p, &dom, &b) {
+                    if p.kind().cuts(&b, &pcx) {
                         return Err(bad(&key, format!("fill region overlaps geometry.{pn}")));
                     }
                 }
@@ -371,12 +314,7 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             }
         }
         for g in &st.open {
-            let gated = matches!(
-                s.geometry.get(g),
-                Some(Part::SlitFloor { gate: true, .. })
-                    | Some(Part::OrificeFloor { gate: true, .. })
-                    | Some(Part::Box { gate: true, .. })
-            );
+            let gated = s.geometry.get(g).is_some_and(|p| p.kind().gated());
             if !gated {
                 return Err(bad(
                     &format!("{key}.open"),

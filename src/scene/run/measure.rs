@@ -4,7 +4,7 @@
 
 use super::figures;
 use super::state::RunState;
-use super::{io, si3, RunError};
+use super::{io, RunError};
 use crate::law::AnyLaw;
 use crate::measure::{self, MeasureError};
 use crate::scene::schema::*;
@@ -341,14 +341,6 @@ pub(super) fn gated_boxes(scene: &Scene) -> Vec<(&str, Corners)> {
     scene
         .geometry
         .iter()
-        .filter_map(|(gname, part)| match part {
-            Part::Box {
-                min,
-                max,
-                gate: true,
-                ..
-            } => Some((gname.as_str(), (si3(min), si3(max)))),
-            _ => None,
-        })
+        .filter_map(|(gname, part)| part.kind().released_block().map(|c| (gname.as_str(), c)))
         .collect()
 }

@@ -144,15 +144,16 @@ pub(super) fn run_stages(
         if !rs.stage_started {
             for g in &stg.open {
                 // A gated box opens by losing its side walls (those it built).
+                // The walls the part names for its opening (a gated box: its side walls),
+                // those of them that were built.
                 let names: Vec<String> = match scene.geometry.get(g) {
-                    Some(crate::scene::schema::Part::Box { gate: true, .. }) => {
-                        ["x-", "x+", "y-", "y+"]
-                            .iter()
-                            .map(|sfx| format!("{g}.{sfx}"))
-                            .filter(|n| solver.boundaries().walls.iter().any(|w| &w.name == n))
-                            .collect()
-                    }
-                    _ => vec![g.clone()],
+                    Some(p) => p
+                        .kind()
+                        .gate_walls(g)
+                        .into_iter()
+                        .filter(|n| solver.boundaries().walls.iter().any(|w| &w.name == n))
+                        .collect(),
+                    None => vec![g.clone()],
                 };
                 if names.is_empty() || !names.iter().all(|n| solver.set_wall_enabled(n, false)) {
                     return Err(RunError::Unsupported {
