@@ -2,19 +2,22 @@
 //!
 //! Each measurement is the number an experimentalist would quote, with an uncertainty:
 //! the steady discharge rate of a hopper, the angle of repose of a heap, the normal-stress
-//! profile under a pile and its mass balance.
+//! profile under a pile and its mass balance, the stress on a wall against depth (and
+//! Janssen's silo solution).
 
 mod discharge;
 mod fit;
 mod pile;
 mod repose;
 mod stream;
+mod wall_stress;
 
 pub use discharge::{steady_discharge_rate, DischargeRate};
 pub use fit::{linear_fit, LineFit};
 pub use pile::{plate_stress_profile, PlateProfile, StressBin};
 pub use repose::{free_surface, heap_flanks, repose_angle, ReposeAngle, SurfacePoint};
 pub use stream::{mean_stream, stream_width, StreamSlice};
+pub use wall_stress::{janssen_wall_stress, wall_stress_profile, WallLoad, WallStressBin};
 
 /// Reads an f64 field as serde_json writes it: a non-finite value is written as `null` (JSON
 /// has no NaN) and read back as NaN. For `#[serde(deserialize_with = "f64_or_nan")]` on the

@@ -41,6 +41,9 @@ pub struct Scene {
     /// What to write.
     #[serde(default)]
     pub output: Output,
+    /// Declared measurements (`[[measure]]`), made on the end state.
+    #[serde(default)]
+    pub measure: Vec<Measure>,
     /// Gas phase (required when `physics.air` is on).
     #[serde(default)]
     pub air: Option<Air>,
@@ -386,6 +389,45 @@ impl Default for Output {
             checkpoint_interval: None,
         }
     }
+}
+
+/// A declared measurement (`[[measure]]`), by its `kind` key; its results go to
+/// `summary.json` under the kind's key, by the measurement's `name`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(tag = "kind", deny_unknown_fields)]
+pub enum Measure {
+    /// Normal and shear stress on a named wall against depth.
+    #[serde(rename = "wall_stress")]
+    WallStress(WallStressSpec),
+}
+
+impl Measure {
+    /// The measurement's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Measure::WallStress(m) => &m.name,
+        }
+    }
+}
+
+/// `kind = "wall_stress"`: the normal and shear stress a wall carries against depth below the
+/// material's surface at the wall (the highest IP touching it plus h0/2), in bins, on the end
+/// state (`wall-stress-NAME.csv`, `wall-stress-NAME.png`, `summary.json` `wall_stress.NAME`).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallStressSpec {
+    /// Name (unique among the measurements; names the output files).
+    pub name: String,
+    /// The wall, by the name its part gives it (`silo.x-`, `slit.left`, a plane's name).
+    pub wall: String,
+    /// Depth bin (default 2 h0).
+    #[serde(default)]
+    pub bin: Option<Length>,
+    /// Compare with Janssen's plane-strain solution: slot width D the distance to the facing
+    /// parallel wall, mu_w the wall's friction, K the material's own stress ratio
+    /// sigma_nn / sigma_zz (n the wall's normal), rho its mean density.
+    #[serde(default)]
+    pub janssen: bool,
 }
 
 /// Gas-phase settings: the `[air]` table, defined with the air phase.

@@ -13,7 +13,9 @@
 
 use super::estimate::Estimate;
 use crate::law::ClampCounts;
-use crate::measure::{f64_or_nan, DischargeRate, PlateProfile, ReposeAngle, StreamSlice};
+use crate::measure::{
+    f64_or_nan, DischargeRate, PlateProfile, ReposeAngle, StreamSlice, WallStressBin,
+};
 use crate::sph::Diagnosis;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -91,8 +93,80 @@ pub struct Summary {
     /// The pile on the first plate (plate scenes, final state).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pile: Option<Pile>,
+    /// The declared wall-stress measurements (`[[measure]]` with `kind = "wall_stress"`), by
+    /// measurement name (final state).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub wall_stress: BTreeMap<String, WallStress>,
     /// Paths of the PNG figures written.
     pub figures: Vec<String>,
+}
+
+/// A wall's normal and shear stress against depth (`[[measure]]` `kind = "wall_stress"`,
+/// final state). Stresses in Pa; in 2D forces are per metre of depth and so are the areas.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WallStress {
+    /// The wall's name.
+    pub wall: String,
+    /// `wall-stress-NAME.csv`.
+    pub csv: String,
+    /// Height of the depth origin: the highest IP touching the wall plus h0/2, m (along
+    /// -gravity).
+    pub surface_m: f64,
+    /// Depth bin, m.
+    pub bin_m: f64,
+    /// Wall area per unit depth, m (1 for a vertical wall in 2D, per metre).
+    pub area_per_depth_m: f64,
+    /// The profile (`measure::wall_stress_profile`), top bin first (bins without a contact
+    /// left out).
+    pub bins: Vec<WallStressBin>,
+    /// Total normal force of the wall on the material, N (N/m in 2D).
+    pub normal_force_n: f64,
+    /// Total shear force holding the material up, N (N/m in 2D).
+    pub shear_force_n: f64,
+    /// The comparison with Janssen's solution (`janssen = true`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub janssen: Option<JanssenComparison>,
+    /// Why the profile could not be made (no IP touches the wall).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// A wall stress profile against Janssen's plane-strain solution
+/// sigma_w(z) = rho g D / (2 mu_w) (1 - exp(-2 mu_w K z / D)) (`measure::janssen_wall_stress`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JanssenComparison {
+    /// Slot width D: the distance to the facing wall, m.
+    pub width_m: f64,
+    /// Wall friction mu_w of the measured wall.
+    pub mu_w: f64,
+    /// The material's own stress ratio K = sum sigma_nn / sum sigma_zz over the IPs at depths
+    /// in `k_depth_range_m` (n the wall's normal, z vertical; compression positive).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub k: f64,
+    /// Depth range of the IPs K and rho are taken over, m: [D/2, H - D/2], H the deepest IP.
+    pub k_depth_range_m: [f64; 2],
+    /// Their mean density rho, kg/m^3.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub rho_kg_per_m3: f64,
+    /// |g|, m/s^2.
+    pub g_m_per_s2: f64,
+    /// Janssen's deep limit rho g D / (2 mu_w), Pa.
+    pub saturation_pa: f64,
+    /// Per bin of the profile: Janssen's sigma_w at the bin's depth, Pa.
+    pub janssen_pa: Vec<f64>,
+    /// Per bin: the frictionless (hydrostatic) wall stress K rho g z, Pa.
+    pub hydrostatic_pa: Vec<f64>,
+    /// Depth range of the bins compared, m (bin centres in `k_depth_range_m`).
+    pub compared_depth_m: [f64; 2],
+    /// RMS of sigma_w(SPH) - sigma_w(Janssen) over the compared bins, Pa.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub rms_deviation_pa: f64,
+    /// Largest |sigma_w(SPH) - sigma_w(Janssen)| over the compared bins, Pa.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub max_abs_deviation_pa: f64,
+    /// `rms_deviation_pa` / `saturation_pa`, 1.
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub rms_deviation_rel: f64,
 }
 
 /// Where a run's wall time went, in s (`wall_split_s`) or as fractions of the run's wall

@@ -342,6 +342,31 @@ pub(super) fn check(l: &LoadedScene) -> Result<(), SceneError> {
             ));
         }
     }
+    for (i, m) in s.measure.iter().enumerate() {
+        let key = format!("measure.{}", m.name());
+        plain(&key, m.name())?;
+        if s.measure[..i].iter().any(|o| o.name() == m.name()) {
+            return Err(bad(&key, "duplicate measurement name".into()));
+        }
+        match m {
+            Measure::WallStress(w) => {
+                let frame = super::parts::wall_frame(s, &w.wall)
+                    .map_err(|msg| bad(&format!("{key}.wall"), msg))?;
+                if let Some(b) = w.bin {
+                    positive(&format!("{key}.bin"), b.si)?;
+                }
+                if w.janssen && frame.facing_distance.is_none() {
+                    return Err(bad(
+                        &format!("{key}.janssen"),
+                        format!(
+                            "no wall faces '{}' (parallel, across the material): Janssen's slot width is unknown",
+                            w.wall
+                        ),
+                    ));
+                }
+            }
+        }
+    }
     positive("output.interval", s.output.interval.si)?;
     if let Some(c) = s.output.checkpoint_interval {
         positive("output.checkpoint_interval", c.si)?;

@@ -253,3 +253,83 @@ parts! {
     /// A finite rectangular wall at any orientation ([`PlanePart`]).
     "plane" => Plane(PlanePart),
 }
+
+/// A wall as a wall-stress measurement reads it ([`wall_frame`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct WallFrame {
+    /// The wall as built.
+    pub wall: Wall,
+    /// Unit in-plane direction against gravity (up the wall).
+    pub up: Vector3<f64>,
+    /// Wall area per unit depth, m (m^2 per m; in 2D per metre of depth): its width across
+    /// the depth direction over the sine of its inclination.
+    pub area_per_depth: f64,
+    /// Distance to the nearest wall facing it (parallel, opposite normal, in front of it)
+    /// whose extent covers the wall's centre line: a silo's width D, m.
+    pub facing_distance: Option<f64>,
+}
+
+/// The wall `name` of the scene's parts, for a measurement of its stress against depth:
+/// `Err` (what is wrong) when no part builds it, gravity is zero, the wall is horizontal (no
+/// depth along it), or outside 2D it is not a rectangle (its width across the depth is the
+/// rectangle's).
+pub fn wall_frame(s: &Scene, name: &str) -> Result<WallFrame, String> {
+    let names = wall_names(s);
+    if !names.iter().any(|(w, _)| w == name) {
+        let have: Vec<&str> = names.iter().map(|(w, _)| w.as_str()).collect();
+        return Err(format!(
+            "no part builds a wall '{name}' (walls: {})",
+            have.join(", ")
+        ));
+    }
+    let cx = BuildCtx::new(s);
+    let mut b = Boundaries::none();
+    for (n, p) in &s.geometry {
+        p.kind().build(n, &cx, &mut b);
+    }
+    let k = b.wall_index(name).expect("listed above");
+    let wall = b.walls[k].clone();
+    let g = Vector3::from(s.domain.gravity);
+    let Some(gh) = (g.norm() > 0.0).then(|| g / g.norm()) else {
+        return Err("needs gravity (depth is measured along it)".into());
+    };
+    let n = wall.normal;
+    let up_raw = -(gh - n * n.dot(&gh));
+    let sin_incl = up_raw.norm();
+    if sin_incl < 1e-6 {
+        return Err(format!(
+            "'{name}' is horizontal (normal {n:?} along gravity): it has no depth profile"
+        ));
+    }
+    let up = up_raw / sin_incl;
+    let across = n.cross(&up);
+    let width = if cx.two_d() {
+        1.0
+    } else {
+        match &wall.extent {
+            WallExtent::Rect { u, half_u, half_v } => {
+                let v = n.cross(u);
+                2.0 * (half_u * u.dot(&across).abs() + half_v * v.dot(&across).abs())
+            }
+            _ => {
+                return Err(format!(
+                    "'{name}' is not a rectangle: its width across the depth is unknown"
+                ))
+            }
+        }
+    };
+    let facing_distance = b
+        .walls
+        .iter()
+        .filter(|w| w.name != wall.name && w.normal.dot(&n) < -1.0 + 1e-9)
+        .map(|w| (w, (w.point - wall.point).dot(&n)))
+        .filter(|(w, d)| *d > 0.0 && w.covers(&(wall.point + n * *d)))
+        .map(|(_, d)| d)
+        .fold(None, |a: Option<f64>, d| Some(a.map_or(d, |a| a.min(d))));
+    Ok(WallFrame {
+        wall,
+        up,
+        area_per_depth: width / sin_incl,
+        facing_distance,
+    })
+}

@@ -7,13 +7,16 @@
 //! errors, and the course of a run: load or resume, set up, the stage loop, the final
 //! checkpoint, the summary. The parts, by concern:
 //! - `setup.rs`: particles (lattice fills, geostatic layers), pours, law, settings, estimate;
-//! - `walls.rs`: walls from the geometry; the slit floor and plate the measurements use;
+//! - `walls.rs`: walls from the scene's parts (`scene::parts`); the slit floor and plate the
+//!   measurements use;
 //! - `state.rs`: the runner's checkpointed state: a new run's start, reading and checking it
 //!   on resume (with the air coupling's state), the failure checkpoint;
 //! - `stages.rs`: the stage loop (gates, end conditions, steps, pours, outputs, checkpoints);
 //! - `frames.rs`: the particle series (created, or reopened on resume) and its frames,
 //!   discharge samples;
 //! - `measure.rs`: the end measurements (discharge, stream, repose, heaps, pile);
+//! - `wall_stress.rs`: the declared `[[measure]]` wall-stress profiles, Janssen beside them,
+//!   their CSV and figure;
 //! - `summary.rs`: the [`Summary`] from the end state;
 //! - `figures.rs`: snapshots, the measurements' figures, [`compare`].
 
@@ -24,6 +27,7 @@ mod setup;
 mod stages;
 mod state;
 mod summary;
+mod wall_stress;
 mod walls;
 
 pub use figures::compare;

@@ -178,6 +178,7 @@ pub(super) fn summarize(
         repose_experiment_deg: None,
         heaps: Default::default(),
         pile: None,
+        wall_stress: Default::default(),
         figures: vec![],
     };
     let mcx = MeasureCtx {
@@ -204,6 +205,15 @@ pub(super) fn summarize(
     // Pile measurements on the first plate.
     if let Some(plate) = first_plate(scene) {
         summary.pile = Some(measure::pile(&mcx, solver, rs, plate, &mut figures)?);
+    }
+    // Declared measurements.
+    for m in &scene.measure {
+        match m {
+            crate::scene::schema::Measure::WallStress(spec) => {
+                let w = super::wall_stress::wall_stress(&mcx, solver, spec, &mut figures)?;
+                summary.wall_stress.insert(spec.name.clone(), w);
+            }
+        }
     }
     summary.figures = figures;
     Ok(summary)
