@@ -52,7 +52,7 @@ fn f(v: &Value) -> f64 {
 /// (masses are m0 times integer counts).
 #[test]
 fn every_shipped_example_runs_a_step() {
-    let cases: [(&str, &[&str]); 7] = [
+    let cases: [(&str, &[&str]); 8] = [
         (
             "hopper-2d.toml",
             &[
@@ -82,6 +82,13 @@ fn every_shipped_example_runs_a_step() {
             &[
                 "stages.settle.duration=\"20 us\"",
                 "stages.release.duration=\"20 us\"",
+            ],
+        ),
+        (
+            "silo-janssen.toml",
+            &[
+                "stages.settle.duration=\"20 us\"",
+                "stages.rest.duration=\"20 us\"",
             ],
         ),
     ];

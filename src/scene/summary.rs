@@ -126,7 +126,8 @@ pub struct WallStress {
     /// The comparison with Janssen's solution (`janssen = true`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub janssen: Option<JanssenComparison>,
-    /// Why the profile could not be made (no IP touches the wall).
+    /// Why the profile (no IP touches the wall) or the Janssen comparison (no vertical
+    /// stress to take K from) could not be made.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
 }

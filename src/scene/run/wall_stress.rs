@@ -13,6 +13,9 @@ use crate::scene::summary::{JanssenComparison, WallStress};
 use crate::sph::Solver;
 use nalgebra::Vector3;
 
+/// Columns of `wall-stress-NAME.csv` (the last two empty without `janssen`).
+const CSV_HEADER: &str = "depth_m,count,covered_m,normal_pa,shear_pa,janssen_pa,hydrostatic_pa\n";
+
 /// The measurement `spec` on the solver's end state (its wall contacts must index the
 /// current particle order: after `Solver::refresh`).
 pub(super) fn wall_stress(
@@ -77,6 +80,8 @@ pub(super) fn wall_stress(
     let bins = match measure::wall_stress_profile(&loads, bin, frame.area_per_depth) {
         Ok(b) => b,
         Err(e) => {
+            // The CSV exists either way: its header alone when there is no profile.
+            crate::output::atomic::write_file(&csv_path, CSV_HEADER).map_err(io(&csv_path))?;
             ws.error = Some(e.to_string());
             return Ok(ws);
         }
@@ -85,7 +90,7 @@ pub(super) fn wall_stress(
         let d = frame
             .facing_distance
             .ok_or_else(|| unsupported("no facing wall: Janssen's slot width is unknown".into()))?;
-        ws.janssen = Some(janssen(
+        match janssen(
             solver,
             &frame.wall.normal,
             gh,
@@ -94,7 +99,10 @@ pub(super) fn wall_stress(
             d,
             frame.wall.friction,
             &bins,
-        ));
+        ) {
+            Ok(c) => ws.janssen = Some(c),
+            Err(e) => ws.error = Some(e),
+        }
     }
     let mut csv =
         String::from("depth_m,count,covered_m,normal_pa,shear_pa,janssen_pa,hydrostatic_pa\n");
@@ -120,7 +128,8 @@ pub(super) fn wall_stress(
 
 /// Janssen's solution for the profile `bins` of a wall of normal `n` and friction `mu_w`
 /// facing another at distance `d`: K and rho from the IPs at depths in [D/2, H - D/2] below
-/// `surface` (H the deepest IP), compared over the bins whose centres lie there.
+/// `surface` (H the deepest IP), compared over the bins whose depths lie there; `Err` when
+/// those IPs carry no vertical stress (K undefined).
 #[allow(clippy::too_many_arguments)] // the wall's geometry and the profile, all plain values
 fn janssen(
     solver: &Solver<AnyLaw>,
@@ -131,24 +140,28 @@ fn janssen(
     d: f64,
     mu_w: f64,
     bins: &[measure::WallStressBin],
-) -> JanssenComparison {
+) -> Result<JanssenComparison, String> {
     let p = solver.particles();
     let sigma = solver.stress();
     let depth = |x: &Vector3<f64>| surface + x.dot(&gh);
     let deepest = p.x.iter().map(depth).fold(0.0, f64::max);
     let range = [0.5 * d, deepest - 0.5 * d];
     let (mut snn, mut szz, mut rho, mut cnt) = (0.0, 0.0, 0.0, 0usize);
-    for i in 0..p.len().min(sigma.len()) {
-        let z = depth(&p.x[i]);
+    for ((x, s), r) in p.x.iter().zip(sigma).zip(&p.rho) {
+        let z = depth(x);
         if z >= range[0] && z <= range[1] {
-            let s = &sigma[i];
             snn += (s * n).dot(n);
             szz += (s * gh).dot(&gh);
-            rho += p.rho[i];
+            rho += r;
             cnt += 1;
         }
     }
     let k = snn / szz;
+    if !(cnt > 0 && k.is_finite() && k > 0.0) {
+        return Err(format!(
+            "Janssen: no stress to take K from ({cnt} IPs at depths {range:?} m, sum sigma_zz {szz} Pa)"
+        ));
+    }
     let rho = rho / cnt as f64;
     let janssen_pa: Vec<f64> = bins
         .iter()
@@ -163,7 +176,7 @@ fn janssen(
         .collect();
     let rms = (cmp.iter().map(|c| c.1 * c.1).sum::<f64>() / cmp.len() as f64).sqrt();
     let sat = rho * g * d / (2.0 * mu_w);
-    JanssenComparison {
+    Ok(JanssenComparison {
         width_m: d,
         mu_w,
         k,
@@ -180,7 +193,7 @@ fn janssen(
         rms_deviation_pa: rms,
         max_abs_deviation_pa: cmp.iter().map(|c| c.1.abs()).fold(f64::NAN, f64::max),
         rms_deviation_rel: rms / sat,
-    }
+    })
 }
 
 /// `wall-stress-NAME.png`: normal and shear wall stress against depth, with Janssen's
