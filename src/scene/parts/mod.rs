@@ -4,7 +4,7 @@
 //! [`PartKind`]: its solid's bounds and validation (errors naming the key), the walls it builds
 //! (and those a stage's `open` removes), and what it offers to the measurements (a slit
 //! opening, a plate, a released block; every part offers the walls it builds by name). The
-//! registry is the [`parts!`] list at the foot of this file: adding a part is its own file and
+//! registry is the `parts!` list at the foot of this file: adding a part is its own file and
 //! one line there.
 
 use super::schema::{Dimensionality, Scene};
