@@ -41,6 +41,9 @@ pub struct Scene {
     /// What to write.
     #[serde(default)]
     pub output: Output,
+    /// Declared measurements (`[[measure]]`), made on the end state.
+    #[serde(default)]
+    pub measure: Vec<Measure>,
     /// Gas phase (required when `physics.air` is on).
     #[serde(default)]
     pub air: Option<Air>,
@@ -125,71 +128,7 @@ fn default_gravity() -> [f64; 3] {
     [0.0, 0.0, -9.81]
 }
 
-/// A solid part. Friction is the Coulomb wall friction coefficient mu_w.
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Part {
-    /// An open-topped rectangular container (side walls and a floor) occupying [min, max].
-    /// With `gate`, a stage that opens it removes its side walls at once and keeps its floor
-    /// (a released block: the fixed-base repose test; material flows off the floor's edges).
-    Box {
-        /// Lower corner.
-        min: [Length; 3],
-        /// Upper corner.
-        max: [Length; 3],
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-        /// Side walls removed by a stage's `open`.
-        #[serde(default)]
-        gate: bool,
-    },
-    /// A horizontal floor at height `z` spanning [x_min, x_max] with a slit of `width` centred
-    /// at `center` (full depth). With `gate`, the slit is closed until a stage opens it.
-    SlitFloor {
-        /// Height of the floor.
-        z: Length,
-        /// Floor extent in x.
-        x_min: Length,
-        /// Floor extent in x.
-        x_max: Length,
-        /// Slit centre (x).
-        center: Length,
-        /// Slit width.
-        width: Length,
-        /// Closed until opened by a stage.
-        #[serde(default)]
-        gate: bool,
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-    },
-    /// A horizontal floor at height `z` with a circular orifice.
-    OrificeFloor {
-        /// Height.
-        z: Length,
-        /// Orifice centre (x, y).
-        center: [Length; 2],
-        /// Orifice diameter.
-        diameter: Length,
-        /// Closed until opened by a stage.
-        #[serde(default)]
-        gate: bool,
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-    },
-    /// A circular horizontal plate (material falls off its edge).
-    Plate {
-        /// Centre of the top face.
-        center: [Length; 3],
-        /// Diameter.
-        diameter: Length,
-        /// Wall friction.
-        #[serde(default)]
-        friction: f64,
-    },
-}
+pub use super::parts::Part;
 
 /// A source of material.
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -450,6 +389,45 @@ impl Default for Output {
             checkpoint_interval: None,
         }
     }
+}
+
+/// A declared measurement (`[[measure]]`), by its `kind` key; its results go to
+/// `summary.json` under the kind's key, by the measurement's `name`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(tag = "kind", deny_unknown_fields)]
+pub enum Measure {
+    /// Normal and shear stress on a named wall against depth.
+    #[serde(rename = "wall_stress")]
+    WallStress(WallStressSpec),
+}
+
+impl Measure {
+    /// The measurement's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Measure::WallStress(m) => &m.name,
+        }
+    }
+}
+
+/// `kind = "wall_stress"`: the normal and shear stress a wall carries against depth below the
+/// material's surface at the wall (the highest IP touching it plus h0/2), in bins, on the end
+/// state (`wall-stress-NAME.csv`, `wall-stress-NAME.png`, `summary.json` `wall_stress.NAME`).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallStressSpec {
+    /// Name (unique among the measurements; names the output files).
+    pub name: String,
+    /// The wall, by the name its part gives it (`silo.x-`, `slit.left`, a plane's name).
+    pub wall: String,
+    /// Depth bin (default 2 h0).
+    #[serde(default)]
+    pub bin: Option<Length>,
+    /// Compare with Janssen's plane-strain solution: slot width D the distance to the facing
+    /// parallel wall, mu_w the wall's friction, K the material's own stress ratio
+    /// sigma_nn / sigma_zz (n the wall's normal), rho its mean density.
+    #[serde(default)]
+    pub janssen: bool,
 }
 
 /// Gas-phase settings: the `[air]` table, defined with the air phase.
