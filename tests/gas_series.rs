@@ -12,6 +12,8 @@
 //! frames hold the solver's state. Without the venv the VTK test says so and passes, except
 //! under `CI=true`, where it fails.
 
+mod common;
+
 use grainsph::scene::run::{run, RunOptions};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -295,20 +297,9 @@ for t in times:
         "centres": centres, "cells": cells}))
 "#;
 
-fn python() -> Option<PathBuf> {
-    let p = std::env::var_os("GRAINSPH_VTK_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target/vtk-venv/bin/python"));
-    let ok = Command::new(&p)
-        .args(["-c", "import vtkmodules.vtkIOXdmf2"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    ok.then_some(p)
-}
-
 #[test]
 fn paraview_reads_the_gas_series_on_the_solvers_grid() {
-    let Some(py) = python() else {
+    let Some(py) = common::vtk_python() else {
         let msg = "VTK's XDMF reader (target/vtk-venv, `make deps`) is missing";
         assert!(std::env::var("CI").map_or(true, |v| v != "true"), "{msg}");
         eprintln!("skipped: {msg}");

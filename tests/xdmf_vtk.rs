@@ -6,6 +6,8 @@
 //! HDF5 datasets, each tensor expanded to its 9 components as VTK expands an XDMF `Tensor6`.
 //! Without the venv the test says so and passes, except under `CI=true`, where it fails.
 
+mod common;
+
 use grainsph::scene::run::{run, RunOptions};
 use serde_json::Value;
 use std::collections::HashMap;
@@ -41,17 +43,6 @@ for t in times:
     print(json.dumps({"time": t, "points": pts, "arrays": arrays}))
 "#;
 
-fn python() -> Option<PathBuf> {
-    let p = std::env::var_os("GRAINSPH_VTK_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("target/vtk-venv/bin/python"));
-    let ok = Command::new(&p)
-        .args(["-c", "import vtkmodules.vtkIOXdmf2"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    ok.then_some(p)
-}
-
 /// Full 3 x 3 (row-major) of a symmetric tensor stored as xx xy xz yy yz zz.
 fn full(s: &[f64]) -> [f64; 9] {
     [s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5]]
@@ -59,7 +50,7 @@ fn full(s: &[f64]) -> [f64; 9] {
 
 #[test]
 fn paraview_reads_every_component_the_solver_wrote() {
-    let Some(py) = python() else {
+    let Some(py) = common::vtk_python() else {
         let msg = "VTK's XDMF reader (target/vtk-venv, `make deps`) is missing";
         assert!(std::env::var("CI").map_or(true, |v| v != "true"), "{msg}");
         eprintln!("skipped: {msg}");

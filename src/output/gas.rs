@@ -15,7 +15,7 @@
 //! The XDMF index has one `3DRectMesh` grid per frame (`Dimensions` nz+1 ny+1 nx+1 nodes,
 //! `VXVYVZ` geometry from `/grid`), its attributes `Center="Cell"`.
 
-use super::particles::{h5err, text_attr};
+use super::particles::{h5err, keep_frames, text_attr};
 use super::OutputError;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -156,23 +156,7 @@ impl GasSeriesWriter {
                 )));
             }
         }
-        let mut idx: Vec<usize> = Vec::new();
-        for name in frames.member_names().map_err(&e)? {
-            idx.push(
-                name.parse()
-                    .map_err(|_| bad(format!("group frames/{name} is not a frame number")))?,
-            );
-        }
-        idx.sort_unstable();
-        if idx.len() < keep || idx.iter().take(keep).enumerate().any(|(k, &i)| k != i) {
-            return Err(bad(format!(
-                "holds {} gas frames; the checkpoint counts {keep} written: not this run's gas series (move it aside and resume again: the frames from the checkpoint on then go to a new segment file)",
-                idx.len()
-            )));
-        }
-        for &k in &idx[keep..] {
-            frames.unlink(&format!("{k:06}")).map_err(&e)?;
-        }
+        keep_frames(&frames, keep, &h5_path, "gas series")?;
         let mut times = Vec::with_capacity(keep);
         for k in 0..keep {
             let fr = frames.group(&format!("{k:06}")).map_err(&e)?;

@@ -55,6 +55,43 @@ pub struct SeriesWriter {
     xdmf_path: PathBuf,
     index: Vec<FrameIndex>,
 }
+/// Keep the first `keep` frames of a series' `frames` group and unlink the later ones (a
+/// resumed run continues its series; `what` names the series in the error). An error if the
+/// group's members are not the frames 0..n with n >= `keep`.
+pub(super) fn keep_frames(
+    frames: &hdf5::Group,
+    keep: usize,
+    h5_path: &Path,
+    what: &str,
+) -> Result<(), OutputError> {
+    let e = h5err(h5_path);
+    let bad = |msg: String| OutputError::Hdf5 {
+        path: h5_path.to_path_buf(),
+        msg,
+    };
+    let mut idx: Vec<usize> = Vec::new();
+    for name in frames.member_names().map_err(&e)? {
+        idx.push(
+            name.parse()
+                .map_err(|_| bad(format!("group frames/{name} is not a frame number")))?,
+        );
+    }
+    idx.sort_unstable();
+    if idx.len() < keep || idx.iter().take(keep).enumerate().any(|(k, &i)| k != i) {
+        return Err(bad(format!(
+            "holds frames {} (of {}); the checkpoint counts {keep} written: not this run's {what} (move it aside and resume again: the frames from the checkpoint on then go to a new segment file)",
+            match (idx.first(), idx.last()) {
+                (Some(a), Some(b)) => format!("{a}..={b}"),
+                _ => "none".into(),
+            },
+            idx.len()
+        )));
+    }
+    for &k in &idx[keep..] {
+        frames.unlink(&format!("{k:06}")).map_err(&e)?;
+    }
+    Ok(())
+}
 
 pub(super) fn h5err(path: &Path) -> impl Fn(hdf5::Error) -> OutputError + '_ {
     move |e| OutputError::Hdf5 {
@@ -118,27 +155,7 @@ impl SeriesWriter {
         let frames = file
             .group("frames")
             .map_err(|err| bad(format!("not a grainsph particle series: {err}")))?;
-        let mut idx: Vec<usize> = Vec::new();
-        for name in frames.member_names().map_err(&e)? {
-            idx.push(
-                name.parse()
-                    .map_err(|_| bad(format!("group frames/{name} is not a frame number")))?,
-            );
-        }
-        idx.sort_unstable();
-        if idx.len() < keep || idx.iter().take(keep).enumerate().any(|(k, &i)| k != i) {
-            return Err(bad(format!(
-                "holds frames {} (of {}); the checkpoint counts {keep} written: not this run's series (move it aside and resume again: the frames from the checkpoint on then go to a new segment file)",
-                match (idx.first(), idx.last()) {
-                    (Some(a), Some(b)) => format!("{a}..={b}"),
-                    _ => "none".into(),
-                },
-                idx.len()
-            )));
-        }
-        for &k in &idx[keep..] {
-            frames.unlink(&format!("{k:06}")).map_err(&e)?;
-        }
+        keep_frames(&frames, keep, &h5_path, "series")?;
         let mut index = Vec::with_capacity(keep);
         for k in 0..keep {
             let g = frames.group(&format!("{k:06}")).map_err(&e)?;

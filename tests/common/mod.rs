@@ -39,3 +39,19 @@ pub fn dump_frames(p: &std::path::Path) -> Vec<grainsph::dem::dump::Frame> {
     }
     out
 }
+
+/// The Python with VTK's XDMF reader (ParaView's) that `make deps` installs in
+/// target/vtk-venv, or `GRAINSPH_VTK_PYTHON`; None when it cannot import the reader.
+#[allow(dead_code)]
+pub fn vtk_python() -> Option<std::path::PathBuf> {
+    let p = std::env::var_os("GRAINSPH_VTK_PYTHON")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/vtk-venv/bin/python")
+        });
+    let ok = std::process::Command::new(&p)
+        .args(["-c", "import vtkmodules.vtkIOXdmf2"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    ok.then_some(p)
+}
