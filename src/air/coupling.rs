@@ -77,7 +77,9 @@ pub struct AirStats {
     pub bound_sph_step: u64,
     /// Largest IP speed at the start of an interval, m/s.
     pub max_ip_speed: f64,
-    /// Wall time of the transfer (stencils, voidage, drag fields), s.
+    /// Wall time of the transfer both ways (stencils, voidage, drag and flux fields onto the
+    /// grid; the IPs' voidage, gas velocity and forces gathered from it after every gas
+    /// step), s.
     pub wall_transfer_s: f64,
     /// Wall time of the gas steps (predictor, pressure solve, correction), s.
     pub wall_gas_step_s: f64,
@@ -692,6 +694,7 @@ impl AirCoupling {
             self.stats.gas_steps += 1;
             self.stats.cg_iterations += rep.iterations as u64;
             self.stats.max_residual = self.stats.max_residual.max(rep.relative_residual);
+            let t_gather = Instant::now();
             let gas = &self.gas;
             let (tp, open) = (&tr.tp, &tr.open);
             let coef = &coef;
@@ -724,6 +727,7 @@ impl AirCoupling {
                 }
                 gas_imp[a] += s * h;
             }
+            self.stats.wall_transfer_s += t_gather.elapsed().as_secs_f64();
         }
         let t_end = Instant::now();
         for a in 0..3 {
@@ -949,6 +953,7 @@ impl Coupling for AirCoupling {
             "cg_iterations_per_solve":
                 s.cg_iterations as f64 / s.gas_steps.max(1) as f64,
             "gas_wall_s_per_sph_step": s.wall_s / s.sph_steps.max(1) as f64,
+            "transfer_wall_s_per_sph_step": s.wall_transfer_s / s.sph_steps.max(1) as f64,
             "sph_steps_per_interval": s.sph_steps as f64 / s.intervals.max(1) as f64,
         })
     }
