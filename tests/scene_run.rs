@@ -52,7 +52,7 @@ fn f(v: &Value) -> f64 {
 /// (masses are m0 times integer counts).
 #[test]
 fn every_shipped_example_runs_a_step() {
-    let cases: [(&str, &[&str]); 8] = [
+    let cases: [(&str, &[&str]); 9] = [
         (
             "hopper-2d.toml",
             &[
@@ -77,6 +77,14 @@ fn every_shipped_example_runs_a_step() {
         ("pile.toml", &["stages.pour.t_end=\"0.1 ms\""]),
         ("pile-preview.toml", &["stages.pour.t_end=\"5 ms\""]),
         ("pile-2d.toml", &["stages.pour.t_end=\"2 ms\""]),
+        (
+            "pile-2d-freeze.toml",
+            &[
+                "stages.pour.t_end=\"2 ms\"",
+                "stages.freeze.t_end=\"3 ms\"",
+                "stages.rest.t_end=\"4 ms\"",
+            ],
+        ),
         (
             "heap-2d.toml",
             &[
