@@ -152,15 +152,19 @@ struct GasFrame {
     u: Vec<f64>,
 }
 
-fn frames(h5: &Path) -> Vec<GasFrame> {
+/// The frame groups of the series at `h5`, in frame order.
+fn frame_groups(h5: &Path) -> Vec<hdf5::Group> {
     let f = hdf5::File::open(h5).unwrap();
     let g = f.group("frames").unwrap();
     let mut names = g.member_names().unwrap();
     names.sort();
-    names
+    names.iter().map(|n| g.group(n).unwrap()).collect()
+}
+
+fn frames(h5: &Path) -> Vec<GasFrame> {
+    frame_groups(h5)
         .iter()
-        .map(|n| {
-            let fr = g.group(n).unwrap();
+        .map(|fr| {
             let ds = |d: &str| fr.dataset(d).unwrap().read_raw::<f64>().unwrap();
             GasFrame {
                 time: fr.attr("time").unwrap().read_scalar().unwrap(),
@@ -174,20 +178,9 @@ fn frames(h5: &Path) -> Vec<GasFrame> {
 }
 
 fn particle_times(h5: &Path) -> Vec<f64> {
-    let f = hdf5::File::open(h5).unwrap();
-    let g = f.group("frames").unwrap();
-    let mut names = g.member_names().unwrap();
-    names.sort();
-    names
+    frame_groups(h5)
         .iter()
-        .map(|n| {
-            g.group(n)
-                .unwrap()
-                .attr("time")
-                .unwrap()
-                .read_scalar()
-                .unwrap()
-        })
+        .map(|fr| fr.attr("time").unwrap().read_scalar().unwrap())
         .collect()
 }
 

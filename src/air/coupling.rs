@@ -130,6 +130,10 @@ impl Tp {
     fn len(&self) -> usize {
         self.cnt[0] * self.cnt[1] * self.cnt[2]
     }
+    /// Whether the stencil has points on the z planes [z0, z1).
+    fn meets_planes(&self, z0: usize, z1: usize) -> bool {
+        self.cnt[2] > 0 && self.lo[2] < z1 && self.lo[2] + self.cnt[2] > z0
+    }
 }
 
 /// Work arrays of the transfer.
@@ -554,7 +558,8 @@ impl AirCoupling {
             .for_each(|(c, out)| {
                 out.iter_mut().for_each(|v| *v = 0.0);
                 let z0 = c * chunk.1;
-                for i in 0..n {
+                let z1 = z0 + out.len() / chunk.0;
+                for i in (0..n).filter(|&i| tps[i][0].meets_planes(z0, z1)) {
                     for_each_point_in_planes(&tps[i][0], wts(i, 0), g.n, z0, out.len(), |f, w| {
                         out[f] += w * vs
                     });
@@ -611,7 +616,9 @@ impl AirCoupling {
                     js.iter_mut().for_each(|v| *v = 0.0);
                     let z0 = c * chunk.1;
                     let base = z0 * chunk.0;
-                    for i in 0..n {
+                    let z1 = z0 + k.len() / chunk.0;
+                    // Only the IPs whose stencil reaches this slab.
+                    for i in (0..n).filter(|&i| tps[i][a + 1].meets_planes(z0, z1)) {
                         let ci = coef[i] / vcell;
                         let (cu, jv) = (ci * p.v[i][a], vs * p.v[i][a] / vcell);
                         for_each_point_in_planes(
