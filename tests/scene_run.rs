@@ -52,7 +52,7 @@ fn f(v: &Value) -> f64 {
 /// (masses are m0 times integer counts).
 #[test]
 fn every_shipped_example_runs_a_step() {
-    let cases: [(&str, &[&str]); 9] = [
+    let cases: [(&str, &[&str]); 10] = [
         (
             "hopper-2d.toml",
             &[
@@ -97,6 +97,13 @@ fn every_shipped_example_runs_a_step() {
             &[
                 "stages.settle.duration=\"20 us\"",
                 "stages.rest.duration=\"20 us\"",
+            ],
+        ),
+        (
+            "silo-beverloo.toml",
+            &[
+                "stages.settle.duration=\"20 us\"",
+                "stages.discharge.duration=\"20 us\"",
             ],
         ),
     ];

@@ -3,8 +3,9 @@
 //! Each measurement is the number an experimentalist would quote, with an uncertainty:
 //! the steady discharge rate of a hopper, the angle of repose of a heap, the normal-stress
 //! profile under a pile and its mass balance, the stress on a wall against depth (and
-//! Janssen's silo solution).
+//! Janssen's silo solution), Beverloo's law fitted to rates against orifice size.
 
+mod beverloo;
 mod discharge;
 mod fit;
 mod pile;
@@ -12,6 +13,7 @@ mod repose;
 mod stream;
 mod wall_stress;
 
+pub use beverloo::{beverloo_fixed, beverloo_free, BeverlooFit};
 pub use discharge::{steady_discharge_rate, DischargeRate};
 pub use fit::{linear_fit, LineFit};
 pub use pile::{plate_stress_profile, PlateProfile, StressBin};

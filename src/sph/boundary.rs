@@ -30,6 +30,12 @@ pub enum WallExtent {
         /// Radius, m.
         radius: f64,
     },
+    /// The whole plane outside a disc of `radius` (m) centred on the wall's point: a floor
+    /// with a round orifice.
+    Outside {
+        /// Radius of the hole, m.
+        radius: f64,
+    },
 }
 
 /// A one-sided plane wall: material lives on the side the normal points to.
@@ -91,6 +97,7 @@ impl Wall {
                 inplane.dot(u).abs() <= *half_u && inplane.dot(&w).abs() <= *half_v
             }
             WallExtent::Disc { radius } => inplane.norm() <= *radius,
+            WallExtent::Outside { radius } => inplane.norm() > *radius,
         }
     }
 

@@ -31,6 +31,9 @@ pub struct Metrics {
     pub mass_balance_rel: f64,
     /// Steady discharge rate, kg/s (slit scenes with a rate fit).
     pub discharge_rate: Option<f64>,
+    /// Standard error of the steady discharge rate, kg/s.
+    #[serde(default)]
+    pub discharge_rate_stderr: Option<f64>,
     /// Mass discharged since the gate opened, kg.
     pub discharged_kg: Option<f64>,
     /// Discharged mass against time since the gate opened (s, kg).
@@ -101,6 +104,11 @@ impl Metrics {
             ip_mass_kg: fin(s.m0_kg).unwrap_or(0.0),
             mass_balance_rel: fin(m.balance_error).unwrap_or(f64::NAN) / total.max(1e-300),
             discharge_rate: s.discharge_rate_kg_per_s.and_then(fin),
+            discharge_rate_stderr: s
+                .discharge
+                .as_ref()
+                .and_then(|d| d.rate.as_ref())
+                .and_then(|r| fin(r.stderr_kg_per_s)),
             discharged_kg: s.discharge.as_ref().and_then(|d| fin(d.discharged_kg)),
             discharge_curve: curve,
             repose_hopper: [flank(|a| &a.hopper_left), flank(|a| &a.hopper_right)],

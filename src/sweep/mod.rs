@@ -7,6 +7,7 @@
 //! `sweep.json`, a Pareto figure (error against cost) and the observed orders of
 //! convergence ([`order`]). Layout and the measured figures: `docs/sweep.md`.
 
+pub mod beverloo;
 pub mod metrics;
 pub mod order;
 pub mod plots;
@@ -474,8 +475,18 @@ pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
     let md = opts.out.join("sweep.md");
     let mut md_text = metrics::md_table(&rows, &keys);
     md_text.push_str(&metrics::md_orders(&orders));
+    let bev = beverloo::analyse(opts, &rows);
+    if let Some(b) = &bev {
+        md_text.push_str(&beverloo::md(b));
+    }
     crate::output::atomic::write_file(&md, &md_text).map_err(io(&md))?;
     let mut figures = vec![];
+    if let Some(b) = &bev {
+        let f = opts.out.join("beverloo.png");
+        if beverloo::figure(&f, b)? {
+            figures.push(f.display().to_string());
+        }
+    }
     let pareto = opts.out.join("pareto.png");
     if plots::pareto(&pareto, &rows)? {
         figures.push(pareto.display().to_string());
@@ -496,6 +507,7 @@ pub fn sweep(opts: &SweepOptions) -> Result<Value, SweepError> {
         "finest_rule": "smallest h0, then smallest mean dt (within 2 %), then highest-order integrator",
         "rows": rows,
         "orders": orders,
+        "beverloo": bev,
         "tables": {"csv": csv.display().to_string(), "md": md.display().to_string()},
         "figures": figures,
         "code_version": crate::code_version(),

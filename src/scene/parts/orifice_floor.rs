@@ -1,15 +1,16 @@
-//! `kind = "orifice_floor"`: a horizontal floor with an orifice.
+//! `kind = "orifice_floor"`: a horizontal floor with a round orifice (3D).
 
 use super::slit_floor::horizontal_cut;
-use super::{rect, Aabb, BuildCtx, CheckCtx, PartError, PartKind};
+use super::{Aabb, BuildCtx, CheckCtx, PartError, PartKind};
+use crate::scene::schema::Dimensionality;
 use crate::scene::units::Length;
-use crate::sph::Boundaries;
+use crate::sph::{Boundaries, Wall, WallExtent};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// A horizontal floor at height `z` over the whole domain with a circular orifice, built as
-/// four rectangles `NAME.x-`, `NAME.x+`, `NAME.y-`, `NAME.y+` around a **square** hole of the
-/// orifice's area (the solver has no annulus extent), and with `gate` a square gate `NAME`.
+/// A horizontal floor at height `z` over the whole domain with a round orifice: one wall
+/// `NAME.floor` acting outside the orifice's circle, and with `gate` a disc `NAME` that closes
+/// it. 3D scenes only (a slab or plane-strain scene has a slit, `slit_floor`).
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OrificeFloor {
@@ -41,7 +42,30 @@ impl PartKind for OrificeFloor {
     }
 
     fn validate(&self, key: &str, cx: &CheckCtx) -> Result<(), PartError> {
-        cx.positive(&format!("{key}.diameter"), self.diameter.si)
+        if cx.scene.domain.dimension != Dimensionality::ThreeD {
+            return Err((
+                format!("{key}.kind"),
+                "a round orifice needs a 3D domain; a slab or plane-strain scene drains \
+                 through a slit (kind = \"slit_floor\")"
+                    .into(),
+            ));
+        }
+        cx.positive(&format!("{key}.diameter"), self.diameter.si)?;
+        let r = 0.5 * self.diameter.si;
+        for (axis, c) in ["x", "y"].iter().zip(&self.center) {
+            let i = if *axis == "x" { 0 } else { 1 };
+            if c.si - r < cx.dom.0[i] || c.si + r > cx.dom.1[i] {
+                return Err((
+                    format!("{key}.center"),
+                    format!(
+                        "the orifice (centre {axis} = {} m, radius {r} m) reaches outside the \
+                         domain's {axis} range [{}, {}] m",
+                        c.si, cx.dom.0[i], cx.dom.1[i]
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn cuts(&self, fill: &Aabb, cx: &CheckCtx) -> bool {
@@ -51,43 +75,20 @@ impl PartKind for OrificeFloor {
         )
     }
 
-    fn build(&self, name: &str, cx: &BuildCtx, b: &mut Boundaries) {
-        let ez = Vector3::z();
-        let ex = Vector3::x();
-        let friction = self.friction;
-        let (z, cx_, cy) = (self.z.si, self.center[0].si, self.center[1].si);
-        // Square hole of the orifice's area: side a = sqrt(pi) D / 2.
-        let a2 = 0.25 * std::f64::consts::PI.sqrt() * self.diameter.si;
-        let (x0, x1, y0, y1) = (cx.lo.x, cx.hi.x, cx.lo.y, cx.hi.y);
-        let pieces = [
-            ("x-", (x0, cx_ - a2), (y0, y1)),
-            ("x+", (cx_ + a2, x1), (y0, y1)),
-            ("y-", (cx_ - a2, cx_ + a2), (y0, cy - a2)),
-            ("y+", (cx_ - a2, cx_ + a2), (cy + a2, y1)),
-        ];
-        for (tag, (xa, xb), (ya, yb)) in pieces {
-            if xb > xa && yb > ya {
-                b.add_wall(rect(
-                    &format!("{name}.{tag}"),
-                    Vector3::new(0.5 * (xa + xb), 0.5 * (ya + yb), z),
-                    ez,
-                    ex,
-                    0.5 * (xb - xa),
-                    0.5 * (yb - ya),
-                    friction,
-                ));
-            }
-        }
+    fn build(&self, name: &str, _cx: &BuildCtx, b: &mut Boundaries) {
+        let c = Vector3::new(self.center[0].si, self.center[1].si, self.z.si);
+        let radius = 0.5 * self.diameter.si;
+        b.add_wall(
+            Wall::plane(&format!("{name}.floor"), c, Vector3::z())
+                .with_extent(WallExtent::Outside { radius })
+                .with_friction(self.friction),
+        );
         if self.gate {
-            b.add_wall(rect(
-                name,
-                Vector3::new(cx_, cy, z),
-                ez,
-                ex,
-                a2,
-                a2,
-                friction,
-            ));
+            b.add_wall(
+                Wall::plane(name, c, Vector3::z())
+                    .with_extent(WallExtent::Disc { radius })
+                    .with_friction(self.friction),
+            );
         }
     }
 

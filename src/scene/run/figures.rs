@@ -10,8 +10,9 @@ use crate::scene::schema::*;
 use crate::sph::{Boundaries, Solver, WallExtent};
 use std::path::{Path, PathBuf};
 
-/// Gated walls' x-z segments for the snapshots (enabled walls with a horizontal or x normal).
-fn wall_segments(b: &Boundaries) -> Vec<Segment> {
+/// Gated walls' x-z segments for the snapshots (enabled walls with a horizontal or x normal);
+/// `x_range` is the domain's, the extent of a floor outside a round hole.
+fn wall_segments(b: &Boundaries, x_range: (f64, f64)) -> Vec<Segment> {
     let mut out = vec![];
     for w in b.walls.iter().filter(|w| w.enabled) {
         let p = w.point;
@@ -26,6 +27,10 @@ fn wall_segments(b: &Boundaries) -> Vec<Segment> {
                 out.push(((a.x, a.z), (c.x, c.z)));
             }
             WallExtent::Disc { radius } => out.push(((p.x - radius, p.z), (p.x + radius, p.z))),
+            WallExtent::Outside { radius } => {
+                out.push(((x_range.0, p.z), (p.x - radius, p.z)));
+                out.push(((p.x + radius, p.z), (x_range.1, p.z)));
+            }
             WallExtent::Infinite => {}
         }
     }
@@ -62,7 +67,10 @@ pub(super) fn draw_snapshot(
         h: hh,
         x_range: (scene.domain.min[0].si, scene.domain.max[0].si),
         z_range: (scene.domain.min[2].si, scene.domain.max[2].si),
-        walls: wall_segments(s.boundaries()),
+        walls: wall_segments(
+            s.boundaries(),
+            (scene.domain.min[0].si, scene.domain.max[0].si),
+        ),
         seed: scene.seed,
     };
     // The panel's data next to its picture: `grainsph compare` lays runs side by side.
@@ -376,20 +384,22 @@ pub(super) fn gas_panel(
             .map(|x| (x.x, x.z))
             .collect();
     // Walls clipped to the window (a segment wholly outside it is left out).
-    let walls = wall_segments(s.boundaries())
-        .into_iter()
-        .filter_map(|((ax, az), (bx, bz))| {
-            let clip = |v: f64, a: f64, b: f64| v.clamp(a, b);
-            let inside =
-                ax.max(bx) >= xa && ax.min(bx) <= xb && az.max(bz) >= za && az.min(bz) <= zb;
-            inside.then(|| {
-                (
-                    (clip(ax, xa, xb), clip(az, za, zb)),
-                    (clip(bx, xa, xb), clip(bz, za, zb)),
-                )
-            })
+    let walls = wall_segments(
+        s.boundaries(),
+        (scene.domain.min[0].si, scene.domain.max[0].si),
+    )
+    .into_iter()
+    .filter_map(|((ax, az), (bx, bz))| {
+        let clip = |v: f64, a: f64, b: f64| v.clamp(a, b);
+        let inside = ax.max(bx) >= xa && ax.min(bx) <= xb && az.max(bz) >= za && az.min(bz) <= zb;
+        inside.then(|| {
+            (
+                (clip(ax, xa, xb), clip(az, za, zb)),
+                (clip(bx, xa, xb), clip(bz, za, zb)),
+            )
         })
-        .collect();
+    })
+    .collect();
     plot::GasPanel {
         title,
         x_nodes,

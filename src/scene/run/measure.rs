@@ -67,30 +67,7 @@ pub(super) fn hopper(
         frames: rs.stream_frames.len(),
         mean_over_frames: measure::mean_stream(&rs.stream_frames),
     };
-    let csv_path = out.join("discharge.csv");
-    let mut csv = String::from("time_s,discharged_kg\n");
-    for (t, m) in &rs.discharge {
-        csv.push_str(&format!("{t},{m}\n"));
-    }
-    crate::output::atomic::write_file(&csv_path, csv).map_err(io(&csv_path))?;
-    let t0 = rs.t_open.unwrap_or(0.0);
-    let hist: Vec<(f64, f64)> = rs
-        .discharge
-        .iter()
-        .filter(|d| d.0 >= t0)
-        .map(|&(t, m)| (t - t0, m))
-        .collect();
-    let m_at_open = hist.first().map(|d| d.1).unwrap_or(0.0);
-    let ts: Vec<f64> = hist.iter().map(|d| d.0).collect();
-    let ms: Vec<f64> = hist.iter().map(|d| d.1 - m_at_open).collect();
-    let rate = measure::steady_discharge_rate(&ts, &ms, 0.2, 0.8);
-    let discharge = Discharge {
-        csv: csv_path.display().to_string(),
-        time_origin: "gate opening".into(),
-        discharged_kg: ms.last().copied().unwrap_or(0.0),
-        rate: rate.as_ref().ok().copied(),
-        rate_error: rate.as_ref().err().map(|e| e.to_string()),
-    };
+    let (discharge, hist, m_at_open) = discharge_history(out, rs)?;
     // Repose angles of the heaps in the final state.
     // The surface of the material at rest: IPs still falling or sliding (the stream, a
     // heap still being fed) are left out, so a stray IP does not define a column's top.
@@ -170,6 +147,55 @@ pub(super) fn hopper(
         discharge,
         repose,
     })
+}
+
+/// The discharge since the gate opened: (time since opening s, discharged mass kg) samples.
+type History = Vec<(f64, f64)>;
+
+/// The discharge history (`discharge.csv`) and its steady rate, with the history since the
+/// gate opened and the mass discharged at the opening.
+fn discharge_history(out: &Path, rs: &RunState) -> Result<(Discharge, History, f64), RunError> {
+    let csv_path = out.join("discharge.csv");
+    let mut csv = String::from("time_s,discharged_kg\n");
+    for (t, m) in &rs.discharge {
+        csv.push_str(&format!("{t},{m}\n"));
+    }
+    crate::output::atomic::write_file(&csv_path, csv).map_err(io(&csv_path))?;
+    let t0 = rs.t_open.unwrap_or(0.0);
+    let hist: Vec<(f64, f64)> = rs
+        .discharge
+        .iter()
+        .filter(|d| d.0 >= t0)
+        .map(|&(t, m)| (t - t0, m))
+        .collect();
+    let m_at_open = hist.first().map(|d| d.1).unwrap_or(0.0);
+    let ts: Vec<f64> = hist.iter().map(|d| d.0).collect();
+    let ms: Vec<f64> = hist.iter().map(|d| d.1 - m_at_open).collect();
+    let rate = measure::steady_discharge_rate(&ts, &ms, 0.2, 0.8);
+    let discharge = Discharge {
+        csv: csv_path.display().to_string(),
+        time_origin: "gate opening".into(),
+        discharged_kg: ms.last().copied().unwrap_or(0.0),
+        rate: rate.as_ref().ok().copied(),
+        rate_error: rate.as_ref().err().map(|e| e.to_string()),
+    };
+    Ok((discharge, hist, m_at_open))
+}
+
+/// A scene draining through a round orifice: the discharge history and its steady rate
+/// (mass below the orifice floor or out of the domain), `discharge.png`.
+pub(super) fn orifice_discharge(
+    cx: &MeasureCtx,
+    rs: &RunState,
+    figures: &mut Vec<String>,
+) -> Result<Discharge, RunError> {
+    let (discharge, hist, m_at_open) = discharge_history(cx.out, rs)?;
+    if !cx.no_figures {
+        let f = cx.out.join("discharge.png");
+        figures::discharge(&f, &hist, m_at_open)?;
+        figures.push(f.display().to_string());
+    }
+    Ok(discharge)
 }
 
 /// A released block: the heap left on the floor of the gated box `gname` spanning

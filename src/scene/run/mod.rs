@@ -50,7 +50,7 @@ use stages::{run_stages, LoopEnd, StageCtx};
 use state::{read_checkpoint, start};
 use std::path::{Path, PathBuf};
 use summary::{summarize, SummaryCtx};
-use walls::slit_of;
+use walls::{drain_floor_of, slit_of};
 
 /// Errors of a run; each names the file or key involved.
 #[derive(Debug, thiserror::Error)]
@@ -315,7 +315,7 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
         opts.quiet,
     )?;
     let slit = slit_of(&scene);
-    let z_floor = slit.as_ref().map(|s| s.1);
+    let z_floor = drain_floor_of(&scene);
     let sample_dt = (scene.output.interval.si / 5.0).min(1e-3);
     let has_gates = scene.stages.iter().any(|s| !s.open.is_empty());
     let cx = StageCtx {
@@ -388,6 +388,7 @@ pub fn run_scene(opts: &RunOptions) -> Result<Outcome, RunError> {
             gas_paths: gas_paths.as_ref(),
             ck_path: &ck_path,
             slit: &slit,
+            z_floor,
             has_gates,
         },
         &mut solver,

@@ -36,6 +36,8 @@ pub(super) struct SummaryCtx<'a> {
     pub ck_path: &'a Path,
     /// The scene's first slit floor ([`super::walls::slit_of`]).
     pub slit: &'a Option<(String, f64, f64, f64, f64, f64)>,
+    /// The height of the floor the scene drains through ([`super::walls::drain_floor_of`]).
+    pub z_floor: Option<f64>,
     pub has_gates: bool,
 }
 
@@ -74,7 +76,7 @@ pub(super) fn summarize(
     let st = cx.st;
     let scene = &st.loaded.scene;
     let (m0, h0) = (st.m0, st.h0);
-    let z_floor = cx.slit.as_ref().map(|s| s.1);
+    let z_floor = cx.z_floor;
     // Final bookkeeping: a last discharge sample and frame at the end state.
     let t_end = solver.time();
     if rs.discharge.last().map(|d| d.0) != Some(t_end) {
@@ -200,6 +202,11 @@ pub(super) fn summarize(
         summary.discharge_rate_kg_per_s = h.rate_kg_per_s;
         summary.repose_angles_deg = Some(h.repose);
         summary.repose_experiment_deg = Some([28.0, 30.0]);
+    } else if z_floor.is_some() {
+        // A round orifice: the discharge alone (no slit stream, no heaps beside a slit).
+        let d = measure::orifice_discharge(&mcx, rs, &mut figures)?;
+        summary.discharge_rate_kg_per_s = d.rate.map(|r| r.rate_kg_per_s);
+        summary.discharge = Some(d);
     }
     // A released block: the heap left on the floor of each gated box.
     for (gname, corners) in measure::gated_boxes(scene) {

@@ -57,6 +57,14 @@ pub(super) fn slit_of(s: &Scene) -> Option<(String, f64, f64, f64, f64, f64)> {
     })
 }
 
+/// The height of the floor the scene drains through, m: its first slit floor's, else its
+/// first floor with an opening (a round orifice); `None` when it has neither.
+pub(super) fn drain_floor_of(s: &Scene) -> Option<f64> {
+    slit_of(s)
+        .map(|o| o.1)
+        .or_else(|| s.geometry.values().find_map(|p| p.kind().floor_height()))
+}
+
 /// The scene's first plate (the pile measurements' plate): name, centre, radius.
 pub(super) fn first_plate(scene: &Scene) -> Option<(String, Vector3<f64>, f64)> {
     scene
