@@ -11,6 +11,9 @@ pub struct BeverlooFit {
     pub exponent: f64,
     /// Whether n was fitted (then with one degree of freedom fewer).
     pub exponent_fitted: bool,
+    /// Whether the fitted n lies at an end of the range searched (the data do not bound it).
+    #[serde(default)]
+    pub exponent_at_bound: bool,
     /// Discharge coefficient C (dimensionless).
     pub c: f64,
     /// Standard error of C (fixed n only; NaN otherwise).
@@ -69,6 +72,7 @@ pub fn beverloo_fixed(
     Ok(BeverlooFit {
         exponent: n,
         exponent_fitted: false,
+        exponent_at_bound: false,
         c,
         c_stderr,
         kd_m: kd,
@@ -121,8 +125,10 @@ pub fn beverloo_free(
             f2 = cost(x2);
         }
     }
-    let mut f = beverloo_fixed(points, 0.5 * (lo + hi), rho_b, g, d)?;
+    let n = 0.5 * (lo + hi);
+    let mut f = beverloo_fixed(points, n, rho_b, g, d)?;
     f.exponent_fitted = true;
+    f.exponent_at_bound = (n - n_range.0).min(n_range.1 - n) < 1e-4;
     f.c_stderr = f64::NAN;
     f.kd_stderr_m = f64::NAN;
     Ok(f)
@@ -191,6 +197,7 @@ mod tests {
             let pts = synthetic(0.6, 1.5e-3, n, 1400.0, 9.81);
             let f = beverloo_free(&pts, (1.0, 4.0), 1400.0, 9.81, 0.2e-3).unwrap();
             assert!((f.exponent - n).abs() < 1e-4, "n {} for {n}", f.exponent);
+            assert!(!f.exponent_at_bound);
             assert!((f.kd_m - 1.5e-3).abs() < 1e-6 && (f.c - 0.6).abs() < 1e-3);
         }
     }
@@ -207,6 +214,16 @@ mod tests {
         assert!(f.c_stderr > 0.0 && f.kd_stderr_m > 0.0);
         assert!((f.c - 0.58).abs() < 3.0 * f.c_stderr, "{f:?}");
         assert!((f.kd_m - 0.5e-3).abs() < 3.0 * f.kd_stderr_m, "{f:?}");
+    }
+
+    #[test]
+    fn an_exponent_beyond_the_range_is_flagged() {
+        let pts = synthetic(0.6, 1.5e-3, 3.0, 1400.0, 9.81);
+        let f = beverloo_free(&pts, (1.0, 2.5), 1400.0, 9.81, 0.2e-3).unwrap();
+        assert!(
+            f.exponent_at_bound && (f.exponent - 2.5).abs() < 1e-4,
+            "{f:?}"
+        );
     }
 
     #[test]

@@ -72,9 +72,17 @@ pub fn analyse(opts: &SweepOptions, rows: &[Row]) -> Option<Beverloo> {
         let Some(Part::OrificeFloor(o)) = sc.scene.geometry.get(name) else {
             continue;
         };
+        let dd = o.diameter.si;
         match (m.discharge_rate, m.discharge_rate_stderr) {
+            (Some(w), _) if w > 0.0 && !flowing_at_end(&m.discharge_curve, w) => {
+                bev.errors.push(format!(
+                    "{}: the flow stopped before the run ended (D / h0 = {:.1}): left out",
+                    r.variant.name,
+                    dd / m.h0_m
+                ))
+            }
             (Some(w), se) if w > 0.0 => {
-                bev.points.push((o.diameter.si, w, se.unwrap_or(f64::NAN)));
+                bev.points.push((dd, w, se.unwrap_or(f64::NAN)));
                 bev.rho_b_kg_per_m3 = m.ip_mass_kg / m.h0_m.powi(3);
                 bev.h0_m = m.h0_m;
             }
@@ -90,10 +98,34 @@ pub fn analyse(opts: &SweepOptions, rows: &[Row]) -> Option<Beverloo> {
         Err(e) => bev.errors.push(format!("n = 5/2: {e}")),
     }
     match measure::beverloo_free(&pts, (1.0, 4.0), rho, g, d) {
-        Ok(f) => bev.free = Some(f),
+        Ok(f) => {
+            if f.exponent_at_bound {
+                bev.errors.push(format!(
+                    "free n: the best exponent lies at the end of the range searched, {:.2} \
+                     (the rates do not bound it)",
+                    f.exponent
+                ));
+            }
+            bev.free = Some(f)
+        }
         Err(e) => bev.errors.push(format!("free n: {e}")),
     }
     Some(bev)
+}
+
+/// Whether a discharge (time since opening s, discharged kg) still flows at its end: over
+/// the last quarter of its time span it discharges at least half the steady rate `w`. An
+/// orifice a few IP spacings wide flows for a while and then holds an arch; its rate is not
+/// a steady one.
+pub fn flowing_at_end(curve: &[(f64, f64)], w: f64) -> bool {
+    let (Some(first), Some(last)) = (curve.first(), curve.last()) else {
+        return false;
+    };
+    let t_q = last.0 - 0.25 * (last.0 - first.0);
+    let Some(q) = curve.iter().find(|p| p.0 >= t_q) else {
+        return false;
+    };
+    last.0 > q.0 && (last.1 - q.1) / (last.0 - q.0) >= 0.5 * w
 }
 
 /// The markdown section of `sweep.md`.
@@ -174,4 +206,21 @@ pub fn figure(path: &std::path::Path, b: &Beverloo) -> Result<bool, SweepError> 
         ],
     )?;
     Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::flowing_at_end;
+
+    #[test]
+    fn an_arrested_discharge_is_told_from_a_steady_one() {
+        let steady: Vec<(f64, f64)> = (0..=100)
+            .map(|i| (i as f64 * 0.01, i as f64 * 1e-4))
+            .collect();
+        assert!(flowing_at_end(&steady, 0.01));
+        // The same flow stopping at 60 % of the run.
+        let arrested: Vec<(f64, f64)> = steady.iter().map(|&(t, m)| (t, m.min(0.006))).collect();
+        assert!(!flowing_at_end(&arrested, 0.01));
+        assert!(!flowing_at_end(&[], 0.01));
+    }
 }
