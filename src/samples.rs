@@ -231,6 +231,19 @@ pub fn read_csv<R: Read>(r: R, path: &Path) -> Result<Vec<Sample>, SampleError> 
             return Err(physical(4, "a solid fraction must lie in (0, 1)".into()));
         }
         let run = rec.get(0).unwrap_or("").to_string();
+        // A run's name names its figures (`run_RUN.png` beside a fitted law): a plain name.
+        if run.is_empty()
+            || run.contains('/')
+            || run.contains('\\')
+            || run.chars().any(|c| c.is_control())
+        {
+            return Err(physical(
+                0,
+                "a run name must be a non-empty plain name (no '/', '\\' or control \
+                 characters): it names the run's figures"
+                    .into(),
+            ));
+        }
         let implied = rho_b / phi;
         let (first, first_line) = *grain.entry(run.clone()).or_insert((implied, line));
         if (implied / first - 1.0).abs() > 1e-3 {
@@ -327,6 +340,29 @@ mod tests {
         ok.rho_b = 1500.5;
         let mut buf = Vec::new();
         write_csv(&mut buf, &[sample(0.0), ok]).unwrap();
+        read_csv(&buf[..], Path::new("ok.csv")).unwrap();
+    }
+
+    /// A run name that is empty or holds a path separator or a control character (it names
+    /// the fit's `run_RUN.png`) is refused naming the line and the field.
+    #[test]
+    fn run_names_that_are_not_plain_are_named() {
+        for bad in ["", "../../victim", "a\\b", "bell\u{7}"] {
+            let mut s = sample(0.0);
+            s.run = bad.into();
+            let mut buf = Vec::new();
+            write_csv(&mut buf, &[sample(0.0), s]).unwrap();
+            let err = read_csv(&buf[..], Path::new("r.csv")).unwrap_err();
+            let msg = err.to_string();
+            assert!(
+                msg.contains("r.csv") && msg.contains("line 3") && msg.contains("run"),
+                "{bad:?}: {msg}"
+            );
+        }
+        let mut s = sample(0.0);
+        s.run = "ps60_r200.b-2".into();
+        let mut buf = Vec::new();
+        write_csv(&mut buf, &[s]).unwrap();
         read_csv(&buf[..], Path::new("ok.csv")).unwrap();
     }
 

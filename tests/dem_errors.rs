@@ -388,3 +388,120 @@ fn a_contact_naming_no_atom_is_an_error() {
         );
     }
 }
+
+/// The contact dump of `lig_iso` rewritten to the columns of `compute pair/gran/local KW`:
+/// `keep` selects, in order, the 1-based columns of the original `force id pos` layout
+/// (x1 y1 z1 x2 y2 z2 id1 id2 periodic fx fy fz); row 10 (the second contact of the first
+/// frame, line 11) gets `value` in column `col` of the new layout; the deck's compute is rewritten to
+/// match.
+fn reshaped_contacts(kw: &str, keep: &[usize], col: usize, value: &str) -> (String, String) {
+    let l = lines(&text("contacts.dump.gz"));
+    let mut out = vec![];
+    let mut in_rows = false;
+    for (i, s) in l.iter().enumerate() {
+        if s.starts_with("ITEM: ENTRIES") {
+            let cols: Vec<String> = (1..=keep.len()).map(|k| format!("c_pgl[{k}]")).collect();
+            out.push(format!("ITEM: ENTRIES {}", cols.join(" ")));
+            in_rows = true;
+        } else if s.starts_with("ITEM:") {
+            out.push(s.clone());
+            in_rows = false;
+        } else if in_rows {
+            let w: Vec<&str> = s.split_whitespace().collect();
+            let mut row: Vec<&str> = keep.iter().map(|&k| w[k - 1]).collect();
+            if i == 10 {
+                row[col] = value;
+            }
+            out.push(row.join(" "));
+        } else {
+            out.push(s.clone());
+        }
+    }
+    let d = deck().replace(
+        "compute pgl all pair/gran/local force id pos",
+        &format!("compute pgl all pair/gran/local {kw}"),
+    );
+    assert!(d.contains(kw));
+    (join(&out), d)
+}
+
+/// Contacts that name their atoms by id alone (`pair/gran/local id force`: the branch vector
+/// comes from the atom dump): an id absent from the atom frame of the same step is an error
+/// naming the contact dump's line and column, as with positions; the unaltered reshaped dump
+/// ingests (so the error is the id's, not the layout's).
+#[test]
+fn a_contact_naming_no_atom_by_id_alone_is_an_error() {
+    let keep = [7, 8, 9, 10, 11, 12];
+    let (c, d) = reshaped_contacts("id force", &keep, 1, "999");
+    let dir = run_dir(
+        "idonly",
+        &[
+            ("contacts.dump", c),
+            ("atoms.dump", text("atoms.dump.gz")),
+            ("in.idonly", d),
+        ],
+    );
+    let e = run(&dir).to_string();
+    assert!(
+        e.contains("contacts.dump")
+            && e.contains("line 11")
+            && e.contains("c_pgl[2]")
+            && e.contains("atom 999, absent from the atom dump"),
+        "{e}"
+    );
+    let l = lines(&text("contacts.dump.gz"));
+    let id2 = l[10].split_whitespace().nth(7).unwrap().to_string();
+    let (c, d) = reshaped_contacts("id force", &keep, 1, &id2);
+    let dir = run_dir(
+        "idonly-good",
+        &[
+            ("contacts.dump", c),
+            ("atoms.dump", text("atoms.dump.gz")),
+            ("in.idonly-good", d),
+        ],
+    );
+    let src = discover(&[dir]).unwrap();
+    let (samples, _) = ingest(src, &IngestOptions::default()).unwrap();
+    assert!(!samples.is_empty());
+}
+
+/// Contacts that carry positions instead of ids (`pair/gran/local pos force`) name no atom;
+/// a position farther from the box than 1000 box lengths (1e300 would leave the minimum
+/// image meaningless) is an error naming the contact dump's line and column, and the
+/// unaltered reshaped dump ingests.
+#[test]
+fn a_contact_position_far_from_the_box_is_an_error() {
+    let keep = [1, 2, 3, 4, 5, 6, 10, 11, 12];
+    for (col, value) in [(3, "1e300"), (1, "-2.0")] {
+        let (c, d) = reshaped_contacts("pos force", &keep, col, value);
+        let dir = run_dir(
+            "posonly",
+            &[
+                ("contacts.dump", c),
+                ("atoms.dump", text("atoms.dump.gz")),
+                ("in.posonly", d),
+            ],
+        );
+        let e = run(&dir).to_string();
+        assert!(
+            e.contains("contacts.dump")
+                && e.contains("line 11")
+                && e.contains(&format!("c_pgl[{}]", col + 1))
+                && e.contains("box lengths from the box"),
+            "{e}"
+        );
+    }
+    let l = lines(&text("contacts.dump.gz"));
+    let x1 = l[10].split_whitespace().next().unwrap().to_string();
+    let (c, d) = reshaped_contacts("pos force", &keep, 0, &x1);
+    let dir = run_dir(
+        "posonly-good",
+        &[
+            ("contacts.dump", c),
+            ("atoms.dump", text("atoms.dump.gz")),
+            ("in.posonly-good", d),
+        ],
+    );
+    let (samples, _) = ingest(discover(&[dir]).unwrap(), &IngestOptions::default()).unwrap();
+    assert!(!samples.is_empty());
+}

@@ -53,6 +53,35 @@ fn the_product_has_one_variant_per_combination_with_distinct_names() {
     assert_eq!(vs[11].name, "h0-0.0033_courant-0.3_dt_fixed-2e-6");
 }
 
+/// A variant's folder is a plain name inside OUTDIR whatever the key and value say: a
+/// separator, `..` or a control character in either becomes `_` or stays inside one name.
+#[test]
+fn variant_folders_stay_inside_the_output_folder() {
+    let out = Path::new("/tmp/grainsph-sweep-out");
+    for arg in [
+        "x/../../../tmp/evil=1",
+        "a.b\\..\\c=2",
+        "name=../../victim,/abs,..",
+        "s.d\u{7}x=1",
+    ] {
+        let vary = vec![parse_vary(arg).unwrap()];
+        for v in variants(&vary, &[]) {
+            let dir = out.join(&v.name);
+            assert_eq!(dir.parent(), Some(out), "{arg}: {}", v.name);
+            assert!(
+                !v.name.contains('/') && !v.name.contains('\\') && v.name != "..",
+                "{arg}: {}",
+                v.name
+            );
+            assert!(
+                !v.name.chars().any(|c| c.is_control()),
+                "{arg}: {:?}",
+                v.name
+            );
+        }
+    }
+}
+
 /// f = 1 + 0.3 h^2 at h = 4, 2, 1 gives p = 2 exactly, the Richardson value is 1; unequal
 /// ratios (Celik's iteration) recover p = 1.5 for f = 2 - h^1.5; alternating differences are
 /// flagged as not monotone.

@@ -946,6 +946,16 @@ fn process_contacts(
         });
     };
     let n = f.n_rows();
+    // The contact frame's own box: positions farther from it than 1000 box lengths, or a
+    // branch vector longer than the box, cannot belong to a contact (as for atoms: 1e300 would
+    // leave the minimum image and every moment meaningless).
+    let (fcell, flo) = f.bounds.cell();
+    let fh = fcell.h();
+    let ext = (0..3)
+        .map(|k| fh.column(k).norm())
+        .fold(0.0f64, f64::max)
+        .max(1e-300);
+    let center = Vector3::new(flo[0], flo[1], flo[2]) + fh * Vector3::new(0.5, 0.5, 0.5);
     let mut pairs: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::with_capacity(n);
     let mut touching = 0usize;
     // The atoms this frame's contacts can name (None: no atom frame at this step).
@@ -983,9 +993,40 @@ fn process_contacts(
             atom(a)?;
             atom(b)?;
         }
+        // Column `c[k]` of row i is impossible: an error naming the line and the column.
+        let far = |c: [usize; 3], k: usize, what: String| DemError::Format {
+            path: path.to_path_buf(),
+            line: f.header_line + 1 + i as u64,
+            msg: format!("step {}: column {}: {what}", f.step, f.columns[c[k]]),
+        };
         let l = if let Some(c) = cc.branch {
-            v3(c)
+            let l = v3(c);
+            if let Some(k) = (0..3).find(|&k| l[k].is_nan() || l[k].abs() > ext) {
+                return Err(far(
+                    c,
+                    k,
+                    format!(
+                        "branch vector component {:e} m is longer than the box ({ext:e} m)",
+                        l[k]
+                    ),
+                ));
+            }
+            l
         } else if let Some((a, b)) = cc.pos {
+            for c in [a, b] {
+                let d = v3(c) - center;
+                if let Some(k) = (0..3).find(|&k| d[k].is_nan() || d[k].abs() > 1000.0 * ext) {
+                    return Err(far(
+                        c,
+                        k,
+                        format!(
+                            "contact position {:e} m lies {:e} box lengths from the box",
+                            r[c[k]],
+                            d[k].abs() / ext
+                        ),
+                    ));
+                }
+            }
             min_image(&(v3(a) - v3(b)), &h, &h_inv)
         } else {
             let (a, b) = cc.ids.unwrap();

@@ -230,7 +230,9 @@ pub fn variants(vary: &[(String, Vec<String>)], set: &[String]) -> Vec<Variant> 
             } else {
                 values
                     .iter()
-                    .map(|(k, v)| format!("{}-{}", k.rsplit('.').next().unwrap_or(k), safe(v)))
+                    .map(|(k, v)| {
+                        format!("{}-{}", safe(k.rsplit('.').next().unwrap_or(k)), safe(v))
+                    })
                     .collect::<Vec<_>>()
                     .join("_")
             };
