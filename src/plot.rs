@@ -77,57 +77,13 @@ pub fn line_plot_with(
         path: path.display().to_string(),
         msg: e.to_string(),
     };
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for s in series {
-        for &(x, y) in s
-            .points
-            .iter()
-            .filter(|p| p.0.is_finite() && p.1.is_finite())
-        {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
-        }
-    }
-    if x0 > x1 {
-        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
-    }
-    let pad = |a: f64, b: f64| {
-        let d = if b > a {
-            (b - a) * 0.05
-        } else {
-            a.abs().max(1.0) * 0.05
-        };
-        (a - d, b + d)
-    };
-    let (mut x0, mut x1) = pad(x0, x1);
-    let (mut y0, mut y1) = pad(y0, y1);
-    if equal_aspect {
-        // The plotting area of the 900 x 640 figure below (margins, label areas, caption).
-        let (wpx, hpx) = (900.0 - 2.0 * 14.0 - 80.0, 640.0 - 2.0 * 14.0 - 48.0 - 30.0);
-        let (sx, sy) = ((x1 - x0) / wpx, (y1 - y0) / hpx);
-        if sx > sy {
-            let c = 0.5 * (y0 + y1);
-            (y0, y1) = (c - 0.5 * sx * hpx, c + 0.5 * sx * hpx);
-        } else {
-            let c = 0.5 * (x0 + x1);
-            (x0, x1) = (c - 0.5 * sy * wpx, c + 0.5 * sy * wpx);
-        }
-    }
     // Drawn into a staged file: a failed write leaves the previous figure (the backend has
     // saved once `present` succeeded, so its drop after the commit writes nothing).
     let staged = crate::output::atomic::Staged::new(path);
     let tmp = staged.path().to_path_buf();
-    let root = BitMapBackend::new(&tmp, (900, 640)).into_drawing_area();
+    let root = BitMapBackend::new(&tmp, LINE_FIG).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
-        .margin(14)
-        .x_label_area_size(48)
-        .y_label_area_size(80)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(|e| err(&e))?;
+    let mut chart = line_chart(&root, title, series, equal_aspect).map_err(|e| err(&e))?;
     chart
         .configure_mesh()
         .x_desc(xlabel)
@@ -164,6 +120,96 @@ pub fn line_plot_with(
     root.present().map_err(|e| err(&e))?;
     staged.commit().map_err(|e| err(&e))?;
     Ok(())
+}
+
+/// Size of a [`line_plot`] figure, px.
+const LINE_FIG: (u32, u32) = (900, 640);
+
+/// A chart on f64 x f64 axes.
+type LineChart<'a, DB> = plotters::prelude::ChartContext<
+    'a,
+    DB,
+    plotters::prelude::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// The layout of a [`line_plot`] (caption, margins, label areas) on `on` with these ranges.
+fn line_layout<'a, DB: plotters::prelude::DrawingBackend>(
+    on: &'a plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<LineChart<'a, DB>, String> {
+    plotters::prelude::ChartBuilder::on(on)
+        .caption(title, ("sans-serif", 24))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| e.to_string())
+}
+
+/// The axes of a [`line_plot`] on `root`: the data ranges of `series` padded by 5 %; with
+/// `equal_aspect` one range widened about its centre so that a unit is as many pixels along
+/// x as along y, measured on the chart's own plotting area (the same layout, once, on a
+/// scratch bitmap of the same size).
+fn line_chart<'a, DB: plotters::prelude::DrawingBackend>(
+    root: &'a plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    series: &[Series],
+    equal_aspect: bool,
+) -> Result<LineChart<'a, DB>, String> {
+    use plotters::prelude::*;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for s in series {
+        for &(x, y) in s
+            .points
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+        {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if x0 > x1 {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let pad = |a: f64, b: f64| {
+        let d = if b > a {
+            (b - a) * 0.05
+        } else {
+            a.abs().max(1.0) * 0.05
+        };
+        (a - d, b + d)
+    };
+    let (mut x0, mut x1) = pad(x0, x1);
+    let (mut y0, mut y1) = pad(y0, y1);
+    if equal_aspect {
+        let (w, h) = root.dim_in_pixel();
+        let mut buf = vec![0u8; 3 * w as usize * h as usize];
+        let (wpx, hpx) = {
+            let scratch = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            let c = line_layout(&scratch, title, x0..x1, y0..y1)?;
+            let (xr, yr) = c.plotting_area().get_pixel_range();
+            (
+                f64::from((xr.end - xr.start).max(1)),
+                f64::from((yr.end - yr.start).max(1)),
+            )
+        };
+        let (sx, sy) = ((x1 - x0) / wpx, (y1 - y0) / hpx);
+        if sx > sy {
+            let c = 0.5 * (y0 + y1);
+            (y0, y1) = (c - 0.5 * sx * hpx, c + 0.5 * sx * hpx);
+        } else {
+            let c = 0.5 * (x0 + x1);
+            (x0, x1) = (c - 0.5 * sy * wpx, c + 0.5 * sy * wpx);
+        }
+    }
+    line_layout(root, title, x0..x1, y0..y1)
 }
 
 /// A wall segment ((x0, z0), (x1, z1)) in a snapshot, m.
@@ -582,6 +628,45 @@ mod tests {
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
         if std::env::var("GRAINSPH_KEEP_PLOTS").is_err() {
             std::fs::remove_dir_all(&dir).ok();
+        }
+    }
+
+    /// With equal aspect a unit spans as many pixels along x as along y on the drawn chart
+    /// (a wide and a tall profile, in mm); without it the data fill the plotting area.
+    #[test]
+    fn equal_aspect_charts_have_one_scale() {
+        use plotters::prelude::*;
+        ensure_font();
+        for pts in [
+            vec![(-50.0, 0.0), (50.0, 26.0)],
+            vec![(0.0, 0.0), (10.0, 240.0)],
+        ] {
+            let series = [Series {
+                label: "surface",
+                points: &pts,
+                markers: true,
+                colour: None,
+            }];
+            for equal in [true, false] {
+                let mut buf = vec![0u8; 3 * (LINE_FIG.0 * LINE_FIG.1) as usize];
+                let root = BitMapBackend::with_buffer(&mut buf, LINE_FIG).into_drawing_area();
+                let chart = line_chart(&root, "profile", &series, equal).unwrap();
+                let (a, b) = (pts[0], pts[1]);
+                let pa = chart.backend_coord(&a);
+                let pb = chart.backend_coord(&b);
+                let sx = f64::from((pb.0 - pa.0).abs()) / (b.0 - a.0);
+                let sy = f64::from((pb.1 - pa.1).abs()) / (b.1 - a.1);
+                if equal {
+                    assert!(
+                        (sx / sy - 1.0).abs() < 0.02,
+                        "{pts:?}: {sx} against {sy} px/unit"
+                    );
+                } else {
+                    // The tall profile is stretched 10-fold and more along x without it.
+                    let r = sx.max(sy) / sx.min(sy);
+                    assert!(r > 2.0, "{pts:?}: {sx} {sy}");
+                }
+            }
         }
     }
 

@@ -109,54 +109,29 @@ pub fn loglog(
         }
     }
     // Point labels placed so that none overlaps another label or a marker, nor leaves the
-    // plotting area (greedy, in point order; the least-overlapping spot when none is free).
+    // plotting area (`place_labels`).
     let font = ("sans-serif", 11).into_font();
-    let area = chart.plotting_area().get_pixel_range();
+    let (ax, ay) = chart.plotting_area().get_pixel_range();
     let marks: Vec<(i32, i32)> = all
         .iter()
         .map(|p| chart.backend_coord(&(p.0, p.1)))
         .collect();
-    let mut boxes: Vec<[i32; 4]> = marks
-        .iter()
-        .map(|&(x, y)| [x - 5, y - 5, x + 5, y + 5])
-        .collect();
-    let overlap = |a: &[i32; 4], b: &[i32; 4]| {
-        ((a[2].min(b[2]) - a[0].max(b[0])).max(0) * (a[3].min(b[3]) - a[1].max(b[1])).max(0)) as i64
-    };
+    let mut texts: Vec<(String, Label)> = Vec::new();
     for s in series {
         for p in s.points.iter().filter(pos).filter(|p| !p.2.is_empty()) {
-            let (px, py) = chart.backend_coord(&(p.0, p.1));
-            let (w, h) = root
+            let at = chart.backend_coord(&(p.0, p.1));
+            let size = root
                 .estimate_text_size(&p.2, &TextStyle::from(font.clone()))
                 .map(|(w, h)| (w as i32, h as i32))
                 .unwrap_or((6 * p.2.len() as i32, 12));
-            let spots = [
-                (px + 7, py - h / 2),
-                (px - 7 - w, py - h / 2),
-                (px - w / 2, py - 7 - h),
-                (px - w / 2, py + 7),
-                (px + 7, py - 7 - h),
-                (px + 7, py + 7),
-                (px - 7 - w, py - 7 - h),
-                (px - 7 - w, py + 7),
-            ];
-            let cost = |&(x, y): &(i32, i32)| -> i64 {
-                let b = [x, y, x + w, y + h];
-                let outside = (b[0] < area.0.start
-                    || b[2] > area.0.end
-                    || b[1] < area.1.start
-                    || b[3] > area.1.end) as i64;
-                outside * 1_000_000 + boxes.iter().map(|o| overlap(&b, o)).sum::<i64>()
-            };
-            let best = spots
-                .iter()
-                .min_by_key(|sp| cost(sp))
-                .copied()
-                .unwrap_or((px, py));
-            boxes.push([best.0, best.1, best.0 + w, best.1 + h]);
-            root.draw(&Text::new(p.2.clone(), best, font.clone()))
-                .map_err(|x| e(&x))?;
+            texts.push((p.2.clone(), (at, size)));
         }
+    }
+    let wanted: Vec<Label> = texts.iter().map(|t| t.1).collect();
+    let spots = place_labels(&marks, &wanted, (ax.start, ax.end, ay.start, ay.end));
+    for ((text, _), at) in texts.iter().zip(spots) {
+        root.draw(&Text::new(text.clone(), at, font.clone()))
+            .map_err(|x| e(&x))?;
     }
     chart
         .configure_series_labels()
@@ -168,6 +143,53 @@ pub fn loglog(
     root.present().map_err(|x| e(&x))?;
     staged.commit().map_err(|x| e(&x))?;
     Ok(true)
+}
+
+/// A point label to place: its point (x, y) and its size (w, h), pixels.
+pub(crate) type Label = ((i32, i32), (i32, i32));
+
+/// Top-left corners for point labels (each `((x, y) of its point, (w, h))`, pixels): greedy in
+/// order, each at the first of eight spots around its point that overlaps no marker (a 10 px
+/// box at each of `marks`), no label placed before it, and stays inside `area`
+/// (x0, x1, y0, y1); the least-overlapping spot inside when none is free.
+pub(crate) fn place_labels(
+    marks: &[(i32, i32)],
+    labels: &[Label],
+    area: (i32, i32, i32, i32),
+) -> Vec<(i32, i32)> {
+    let mut boxes: Vec<[i32; 4]> = marks
+        .iter()
+        .map(|&(x, y)| [x - 5, y - 5, x + 5, y + 5])
+        .collect();
+    let overlap = |a: &[i32; 4], b: &[i32; 4]| {
+        ((a[2].min(b[2]) - a[0].max(b[0])).max(0) * (a[3].min(b[3]) - a[1].max(b[1])).max(0)) as i64
+    };
+    let mut out = Vec::with_capacity(labels.len());
+    for &((px, py), (w, h)) in labels {
+        let spots = [
+            (px + 7, py - h / 2),
+            (px - 7 - w, py - h / 2),
+            (px - w / 2, py - 7 - h),
+            (px - w / 2, py + 7),
+            (px + 7, py - 7 - h),
+            (px + 7, py + 7),
+            (px - 7 - w, py - 7 - h),
+            (px - 7 - w, py + 7),
+        ];
+        let cost = |&(x, y): &(i32, i32)| -> i64 {
+            let b = [x, y, x + w, y + h];
+            let outside = (b[0] < area.0 || b[2] > area.1 || b[1] < area.2 || b[3] > area.3) as i64;
+            outside * 1_000_000 + boxes.iter().map(|o| overlap(&b, o)).sum::<i64>()
+        };
+        let best = spots
+            .iter()
+            .min_by_key(|sp| cost(sp))
+            .copied()
+            .unwrap_or((px, py));
+        boxes.push([best.0, best.1, best.0 + w, best.1 + h]);
+        out.push(best);
+    }
+    out
 }
 
 fn integrator(r: &Row) -> String {
@@ -387,4 +409,51 @@ pub fn grid(path: &Path, title: &str, cells: &[Cell]) -> Result<(), PlotError> {
     root.present().map_err(|x| e(&x))?;
     staged.commit().map_err(|x| e(&x))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{place_labels, Label};
+
+    fn boxes_of(labels: &[Label], at: &[(i32, i32)]) -> Vec<[i32; 4]> {
+        labels
+            .iter()
+            .zip(at)
+            .map(|(&(_, (w, h)), &(x, y))| [x, y, x + w, y + h])
+            .collect()
+    }
+
+    fn overlaps(a: &[i32; 4], b: &[i32; 4]) -> bool {
+        a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
+    }
+
+    /// Twelve points in a tight column (8 px apart, labels 120 x 12 px as the sweep's variant
+    /// names, so side-by-side labels must alternate sides), one point at the right edge and
+    /// one at the top: every label is inside the plotting area, on no marker and on no other
+    /// label.
+    #[test]
+    fn crowded_labels_neither_overlap_nor_leave_the_area() {
+        let area = (100, 900, 50, 600);
+        let mut marks: Vec<(i32, i32)> = (0..12).map(|k| (400, 200 + 8 * k)).collect();
+        marks.push((898, 300));
+        marks.push((500, 52));
+        let labels: Vec<Label> = marks.iter().map(|&m| (m, (120, 12))).collect();
+        let at = place_labels(&marks, &labels, area);
+        let b = boxes_of(&labels, &at);
+        for (i, x) in b.iter().enumerate() {
+            assert!(
+                x[0] >= area.0 && x[2] <= area.1 && x[1] >= area.2 && x[3] <= area.3,
+                "label {i} at {x:?} leaves the area"
+            );
+            for &(mx, my) in &marks {
+                assert!(
+                    !overlaps(x, &[mx - 5, my - 5, mx + 5, my + 5]),
+                    "label {i} on a marker"
+                );
+            }
+            for (j, y) in b.iter().enumerate().skip(i + 1) {
+                assert!(!overlaps(x, y), "labels {i} and {j} overlap: {x:?} {y:?}");
+            }
+        }
+    }
 }
