@@ -1,6 +1,6 @@
 //! What users' own tools read in a run's particle series (`NAME.h5`): every frame has an `id`
 //! per row that follows its IP across frames, the derived scalars p = tr(sigma)/3,
-//! q = sqrt(3 J2), q/p and speed agree with the stress and velocity datasets, every dataset has
+//! q = sqrt(3 J2), q/p and speed = |v| agree with the stress and velocity datasets, every dataset has
 //! a `units` attribute, no dataset holds a NaN, and every frame, the initial one included,
 //! carries the stress evaluated at its state.
 use grainsph::scene::run::{run, RunOptions};
@@ -67,6 +67,18 @@ fn frames_carry_ids_derived_scalars_and_units_without_nan() {
         };
         assert_eq!(unit("positions"), "m");
         assert_eq!(unit("velocities"), "m/s");
+        assert_eq!(unit("speed"), "m/s");
+        // speed = |v| row by row.
+        let sp: Vec<f64> = g.dataset("speed").unwrap().read_raw().unwrap();
+        assert_eq!(sp.len(), n);
+        for k in 0..n {
+            let want = (v[3 * k].powi(2) + v[3 * k + 1].powi(2) + v[3 * k + 2].powi(2)).sqrt();
+            assert!(
+                (sp[k] - want).abs() <= 1e-12 * (want + 1e-12),
+                "{name}: speed {} against |v| {want}",
+                sp[k]
+            );
+        }
         // Ids are unique, and an IP moves between frames no farther than its speeds allow
         // (max of the two frames' speeds x the interval, plus 1 % of h0 for the change of
         // speed within it): row order changes, ids follow the IPs.

@@ -101,12 +101,12 @@ fn a_refused_scene_writes_nothing() {
     let _ = std::fs::remove_dir_all(&base);
 }
 
-/// SIGTERM (a scheduler's time limit) stops a run at its next step with a checkpoint and a
-/// non-zero exit whose message says how to resume; `--resume` then finishes the run with the
-/// same end state as an uninterrupted one.
+/// SIGTERM (a scheduler's time limit) and SIGINT (Ctrl-C) each stop a run at its next step
+/// with a checkpoint and a non-zero exit whose message says how to resume; `--resume` then
+/// finishes the run with the same end state as an uninterrupted one.
 #[cfg(unix)]
 #[test]
-fn sigterm_checkpoints_and_the_run_resumes_to_the_same_end() {
+fn sigterm_and_sigint_checkpoint_and_the_run_resumes_to_the_same_end() {
     let base = std::env::temp_dir().join(format!("grainsph-sigterm-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&base);
     let args = |out: &std::path::Path| {
@@ -128,53 +128,55 @@ fn sigterm_checkpoints_and_the_run_resumes_to_the_same_end() {
             .arg(out);
         c
     };
-    let a = base.join("interrupted");
-    let child = args(&a)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until the run is stepping (its first HDF5 frame exists), then signal it.
-    let t0 = std::time::Instant::now();
-    while !a.join("heap-2d.h5").exists() && t0.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    let pid = child.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
-    let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    if o.status.success() {
-        // The run finished before the signal arrived (a very fast machine): nothing to test.
-        eprintln!("NOTICE: run finished before SIGTERM; {err}");
-        return;
-    }
-    assert!(
-        err.contains("interrupted at t = ") && err.contains("--resume"),
-        "{err}"
-    );
-    assert!(a.join("checkpoint.json").exists());
-    let r = Command::new(env!("CARGO_BIN_EXE_grainsph"))
-        .args(["run", "--no-figures", "--threads", "1", "--resume"])
-        .arg(&a)
-        .output()
-        .unwrap();
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let b = base.join("straight");
-    let o = args(&b).output().unwrap();
-    assert!(o.status.success());
     let state = |d: &std::path::Path| -> serde_json::Value {
         let c: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(d.join("checkpoint.json")).unwrap())
                 .unwrap();
         c["solver"]["state"].clone()
     };
-    assert!(
-        state(&a) == state(&b),
-        "the resumed run ends elsewhere than the uninterrupted one"
-    );
+    let b = base.join("straight");
+    let o = args(&b).output().unwrap();
+    assert!(o.status.success());
+    for sig in ["TERM", "INT"] {
+        let a = base.join(format!("interrupted-{sig}"));
+        let child = args(&a)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Wait until the run is stepping (its first HDF5 frame exists), then signal it.
+        let t0 = std::time::Instant::now();
+        while !a.join("heap-2d.h5").exists() && t0.elapsed().as_secs() < 60 {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let pid = child.id().to_string();
+        assert!(Command::new("kill")
+            .args([&format!("-{sig}"), &pid])
+            .status()
+            .unwrap()
+            .success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success(),
+            "SIG{sig}: the run ended before the signal (it takes seconds): {err}"
+        );
+        assert_eq!(o.status.code(), Some(1), "SIG{sig}: {err}");
+        assert!(
+            err.contains("interrupted at t = ") && err.contains("--resume"),
+            "SIG{sig}: {err}"
+        );
+        assert!(a.join("checkpoint.json").exists());
+        let r = Command::new(env!("CARGO_BIN_EXE_grainsph"))
+            .args(["run", "--no-figures", "--threads", "1", "--resume"])
+            .arg(&a)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        assert!(
+            state(&a) == state(&b),
+            "SIG{sig}: the resumed run ends elsewhere than the uninterrupted one"
+        );
+    }
     let _ = std::fs::remove_dir_all(&base);
 }

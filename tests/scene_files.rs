@@ -219,6 +219,8 @@ fn hostile_names_and_times_are_rejected_naming_the_key() {
             "output.checkpoint_interval=\"0 s\"",
             "output.checkpoint_interval",
         ),
+        ("output.interval=\"0 s\"", "output.interval"),
+        ("output.interval=\"-1 ms\"", "output.interval"),
         ("stages.discharge.name=\"../x\"", "stages.../x"),
     ];
     for (set, key_want) in cases {

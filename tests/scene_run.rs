@@ -616,6 +616,41 @@ fn the_cost_is_estimated_and_beyond_the_limits_needs_consent() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The issue's own sizes, each refused from the estimate before anything is allocated and
+/// leaving no OUTDIR: a fill at h0 = 1 nm (once a "capacity overflow" panic) and
+/// `ip_count = 1e12` (once an abort allocating 1e12 bytes) are beyond any machine, and a
+/// `duration` of 1e9 s is a step count that needs `--yes`.
+#[test]
+fn the_issues_sizes_are_refused_before_anything_is_allocated() {
+    let dir = tmp("sizes");
+    let heap = root().join("examples/heap-2d.toml");
+    for (k, set) in [
+        "resolution.h0=1e-9",
+        "resolution={ ip_count = 1000000000000 }",
+        "stages.release.duration=\"1e9 s\"",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let out = dir.join(format!("o{k}"));
+        let err = run(&opts(&heap, &out, &[set])).unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("heap-2d.toml"), "{set}: {msg}");
+        if k < 2 {
+            assert!(msg.contains("IPs"), "{set}: {msg}");
+        } else {
+            assert!(
+                matches!(err, grainsph::scene::run::RunError::TooLarge { .. })
+                    && msg.contains("steps")
+                    && msg.contains("--yes"),
+                "{set}: {msg}"
+            );
+        }
+        assert!(!out.exists(), "{set}: OUTDIR created");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A scene without `output.checkpoint_interval` still checkpoints on a wall-time clock while
 /// it runs (10 min by default; every step here), so a killed run is resumable: the checkpoint
 /// appears before the run ends, and the interrupted run resumes to the end.

@@ -67,6 +67,40 @@ fn a_failed_ingest_write_keeps_the_previous_samples() {
     }
 }
 
+/// A prediction CSV that cannot be written whole leaves the previous one, and no temporary
+/// file; without the limit the same command replaces it.
+#[test]
+fn a_failed_predict_write_keeps_the_previous_predictions() {
+    let d = tmp("predict");
+    let law = root().join("calibration/glass-200um.json");
+    let samples = root().join("dem-data/samples.csv");
+    let args = [
+        "predict",
+        "--law",
+        law.to_str().unwrap(),
+        samples.to_str().unwrap(),
+        "-o",
+        "pred.csv",
+    ];
+    std::fs::write(d.join("pred.csv"), "previous\n").unwrap();
+    let (code, err) = limited(4, &args, &d);
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        err.contains("pred.csv") && err.contains("File too large"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("pred.csv")).unwrap(),
+        "previous\n"
+    );
+    holds_only(&d, &["pred.csv"]);
+    let (code, err) = limited(1 << 20, &args, &d);
+    assert_eq!(code, 0, "{err}");
+    assert!(std::fs::metadata(d.join("pred.csv")).unwrap().len() > 4096);
+    holds_only(&d, &["pred.csv"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// A fit whose report cannot be written leaves the previous law file and report.
 #[test]
 fn a_failed_fit_write_keeps_the_previous_law() {
