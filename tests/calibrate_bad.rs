@@ -214,9 +214,9 @@ fn singular_design_with_empty_combination_bound_transform_derivative_is_finite()
     }
 }
 
-/// A fit stopped by its iteration limit is not a fitted law: `fit.max_iters = 0` (which used
-/// to write a "fitted" law with R^2 -2.2) is an error naming the stage and the key, while the
-/// same config with the default limit fits (and reports every stage's convergence).
+/// A fit stopped by its iteration limit is not a fitted law: `fit.max_iters = 0` (a law of
+/// R^2 -2.2 if it were written) is an error naming the stage and the key, while the same
+/// config with the default limit fits (and reports every stage's convergence).
 #[test]
 fn an_unconverged_fit_is_an_error_naming_max_iters() {
     let s = samples();

@@ -616,12 +616,12 @@ fn the_cost_is_estimated_and_beyond_the_limits_needs_consent() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The issue's own sizes, each refused from the estimate before anything is allocated and
-/// leaving no OUTDIR: a fill at h0 = 1 nm (once a "capacity overflow" panic) and
-/// `ip_count = 1e12` (once an abort allocating 1e12 bytes) are beyond any machine, and a
-/// `duration` of 1e9 s is a step count that needs `--yes`.
+/// Extreme sizes, each refused from the estimate before anything is allocated and
+/// leaving no OUTDIR (not a "capacity overflow" panic in the lattice fill, nor an abort
+/// allocating 1e12 bytes): a fill at h0 = 1 nm and `ip_count = 1e12` are beyond any machine,
+/// and a `duration` of 1e9 s is a step count that needs `--yes`.
 #[test]
-fn the_issues_sizes_are_refused_before_anything_is_allocated() {
+fn extreme_sizes_are_refused_before_anything_is_allocated() {
     let dir = tmp("sizes");
     let heap = root().join("examples/heap-2d.toml");
     for (k, set) in [
