@@ -355,7 +355,7 @@ mod tests {
             let err = read_csv(&buf[..], Path::new("r.csv")).unwrap_err();
             let msg = err.to_string();
             assert!(
-                msg.contains("r.csv") && msg.contains("line 3") && msg.contains("run"),
+                msg.contains("r.csv") && msg.contains("line 3") && msg.contains("field 'run'"),
                 "{bad:?}: {msg}"
             );
         }
