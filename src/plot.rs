@@ -112,6 +112,7 @@ pub fn line_plot_with(
     }
     chart
         .configure_series_labels()
+        .position(legend_corner(series))
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .label_font(("sans-serif", 15))
@@ -120,6 +121,57 @@ pub fn line_plot_with(
     root.present().map_err(|e| err(&e))?;
     staged.commit().map_err(|e| err(&e))?;
     Ok(())
+}
+
+/// The corner of a [`line_plot`] whose box (40 % of the width, 30 % of the height of the
+/// data's range) holds the fewest points of the series (lines sampled along their segments),
+/// so that the legend hides as little as it can; ties in the order upper right, upper left,
+/// lower right, lower left.
+fn legend_corner(series: &[Series]) -> plotters::chart::SeriesLabelPosition {
+    use plotters::chart::SeriesLabelPosition as P;
+    let mut pts: Vec<(f64, f64)> = vec![];
+    for s in series {
+        if s.markers {
+            pts.extend_from_slice(s.points);
+        } else {
+            for w in s.points.windows(2) {
+                pts.extend((0..=20).map(|i| {
+                    let t = i as f64 / 20.0;
+                    (
+                        w[0].0 + t * (w[1].0 - w[0].0),
+                        w[0].1 + t * (w[1].1 - w[0].1),
+                    )
+                }));
+            }
+        }
+    }
+    pts.retain(|p| p.0.is_finite() && p.1.is_finite());
+    let range = |f: fn(&(f64, f64)) -> f64| {
+        let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        (lo, (hi - lo).max(1e-300))
+    };
+    let ((x0, dx), (y0, dy)) = (range(|p| p.0), range(|p| p.1));
+    let corners = [
+        (P::UpperRight, true, true),
+        (P::UpperLeft, false, true),
+        (P::LowerRight, true, false),
+        (P::LowerLeft, false, false),
+    ];
+    let count = |right: bool, upper: bool| {
+        pts.iter()
+            .filter(|p| {
+                let (u, v) = ((p.0 - x0) / dx, (p.1 - y0) / dy);
+                (if right { u >= 0.6 } else { u <= 0.4 })
+                    && (if upper { v >= 0.7 } else { v <= 0.3 })
+            })
+            .count()
+    };
+    let best = corners
+        .iter()
+        .min_by_key(|c| count(c.1, c.2))
+        .map(|c| c.0.clone());
+    best.unwrap_or(P::UpperRight)
 }
 
 /// Size of a [`line_plot`] figure, px.
@@ -601,6 +653,31 @@ fn draw_gas_panel<DB: plotters::prelude::DrawingBackend>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_legend_goes_to_the_emptiest_corner() {
+        use plotters::chart::SeriesLabelPosition as P;
+        // A rising line leaves the upper left and the lower right empty: upper left first.
+        let rising: &'static [(f64, f64)] = &[(0.0, 0.0), (1.0, 1.0)];
+        let s = |points: &'static [(f64, f64)], markers| Series {
+            label: "",
+            points,
+            markers,
+            colour: None,
+        };
+        assert!(matches!(legend_corner(&[s(rising, false)]), P::UpperLeft));
+        // A falling line: upper right.
+        let falling: &'static [(f64, f64)] = &[(0.0, 1.0), (1.0, 0.0)];
+        assert!(matches!(legend_corner(&[s(falling, false)]), P::UpperRight));
+        // A wall-stress-like curve rising to saturation, markers on it, fills the top right
+        // and the top left's right half: the lower right is empty.
+        let sat: &'static [(f64, f64)] =
+            &[(0.0, 0.0), (0.1, 0.8), (0.2, 0.95), (0.5, 1.0), (1.0, 1.0)];
+        assert!(matches!(
+            legend_corner(&[s(sat, true), s(sat, false)]),
+            P::LowerRight
+        ));
+    }
 
     #[test]
     fn line_plot_writes_a_png_with_text() {

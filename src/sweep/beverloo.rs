@@ -171,7 +171,8 @@ pub fn md(b: &Beverloo) -> String {
 }
 
 /// `beverloo.png`: W^(2/5) against D (Beverloo's straight line, crossing zero at D = k d),
-/// the variants as markers and the n = 5/2 fit as a line. Returns false when there is no fit.
+/// the variants as markers, the n = 5/2 fit as a line and the line of the values usually
+/// quoted for glass beads (C 0.58, k 1.4). Returns false when there is no fit.
 pub fn figure(path: &std::path::Path, b: &Beverloo) -> Result<bool, SweepError> {
     let Some(f) = &b.fixed else {
         return Ok(false);
@@ -184,7 +185,16 @@ pub fn figure(path: &std::path::Path, b: &Beverloo) -> Result<bool, SweepError> 
     let amp = (f.c * b.rho_b_kg_per_m3 * b.g_m_per_s2.sqrt()).powf(0.4);
     let dmax = b.points.iter().map(|p| p.0).fold(0.0, f64::max) * 1.1;
     let line = [(f.kd_m * 1e3, 0.0), (dmax * 1e3, amp * (dmax - f.kd_m))];
-    let label = format!("C = {:.3}, k d = {:.2} mm (n = 5/2)", f.c, f.kd_m * 1e3);
+    let label = format!(
+        "fit: C = {:.3}, k d = {:.2} mm (n = 5/2)",
+        f.c,
+        f.kd_m * 1e3
+    );
+    // The values usually quoted from Beverloo et al. (1961), for the sweep's grains.
+    let (c_ref, k_ref) = (0.58, 1.4);
+    let kd_ref = k_ref * b.grain_diameter_m;
+    let amp_ref = (c_ref * b.rho_b_kg_per_m3 * b.g_m_per_s2.sqrt()).powf(0.4);
+    let reference = [(kd_ref * 1e3, 0.0), (dmax * 1e3, amp_ref * (dmax - kd_ref))];
     plot::line_plot(
         path,
         "Discharge through a round orifice: Beverloo's law",
@@ -202,6 +212,12 @@ pub fn figure(path: &std::path::Path, b: &Beverloo) -> Result<bool, SweepError> 
                 points: &line,
                 markers: false,
                 colour: Some(0),
+            },
+            Series {
+                label: "Beverloo et al. 1961: C = 0.58, k = 1.4",
+                points: &reference,
+                markers: false,
+                colour: Some(2),
             },
         ],
     )?;
