@@ -119,8 +119,9 @@ fn cell(row: &'static str, change: Change) -> CellSpec {
 /// A fixed dt 20 times the stability limit with `dt_policy = unchecked` blows up with the
 /// monotonic-loading law within 0.02 s; the diagnosis names the fixed dt as the cause and the
 /// checkpoint is a finite state. With the shipped law (its stress returned onto the cap every
-/// step) the same cell gains energy without tripping the watchdog: it is flagged
-/// `unbounded`, never `ok`.
+/// step, every quantity kept finite by its clamps) the same cell gains energy until an IP
+/// moves faster than the scene's free fall allows (`WatchdogSettings::from_energy`: 4.25 m/s
+/// for the 60 mm box), and stops there with the speed diagnosis.
 #[test]
 fn a_fixed_dt_beyond_the_limit_is_diagnosed_with_a_checkpoint() {
     let shipped_dir = tmp("dt-shipped");
@@ -132,10 +133,18 @@ fn a_fixed_dt_beyond_the_limit_is_diagnosed_with_a_checkpoint() {
         &shipped_dir,
     )
     .unwrap();
+    assert_eq!(r.outcome, "unstable", "{}", r.diagnosis);
+    assert_eq!(r.quantity.as_deref(), Some("Speed"), "{}", r.diagnosis);
+    let bound = 3.0 * (2.0f64 * 9.81 * 0.06).sqrt() + 1.0;
     assert!(
-        r.outcome == "unbounded" || r.outcome == "unstable",
+        r.diagnosis.contains("exceeds the stability limit"),
         "{}",
-        r.outcome
+        r.diagnosis
+    );
+    assert!(
+        r.diagnosis.contains(&format!("max_speed = {bound}")),
+        "{}",
+        r.diagnosis
     );
     let _ = std::fs::remove_dir_all(&shipped_dir);
     let dir = tmp("dt");

@@ -20,6 +20,22 @@ pub struct WatchdogSettings {
     pub max_strain: f64,
 }
 
+impl WatchdogSettings {
+    /// The limits with `max_speed` from the energy a scene can give a particle: no IP of a
+    /// dissipative material moves faster than its fastest start `v0` (initial state or a
+    /// pour's exit) plus free fall over the domain's height `height` under `gravity`,
+    /// sqrt(v0^2 + 2 g H); the bound allows three times that plus 1 m/s (elastic rebound,
+    /// splashes), never more than the default 100 m/s.
+    pub fn from_energy(gravity: f64, height: f64, v0: f64) -> Self {
+        let reach = (v0 * v0 + 2.0 * gravity.abs() * height.abs()).sqrt();
+        let d = Self::default();
+        WatchdogSettings {
+            max_speed: (3.0 * reach + 1.0).min(d.max_speed),
+            ..d
+        }
+    }
+}
+
 impl Default for WatchdogSettings {
     fn default() -> Self {
         WatchdogSettings {
@@ -155,4 +171,23 @@ pub fn check(
         step,
         cause,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::WatchdogSettings;
+
+    #[test]
+    fn the_speed_limit_is_three_free_falls_over_the_domain() {
+        // Free fall over 60 mm from rest: sqrt(2 g H) = 1.085 m/s.
+        let w = WatchdogSettings::from_energy(9.81, 0.06, 0.0);
+        assert!((w.max_speed - (3.0 * (2.0f64 * 9.81 * 0.06).sqrt() + 1.0)).abs() < 1e-12);
+        // A start at 3 m/s over the same height: sqrt(9 + 2 g H).
+        let w = WatchdogSettings::from_energy(-9.81, 0.06, 3.0);
+        assert!((w.max_speed - (3.0 * (9.0 + 2.0 * 9.81 * 0.06f64).sqrt() + 1.0)).abs() < 1e-12);
+        // Never above the default, and the strain limit is the default's.
+        let w = WatchdogSettings::from_energy(1e6, 1.0, 0.0);
+        assert_eq!(w.max_speed, WatchdogSettings::default().max_speed);
+        assert_eq!(w.max_strain, WatchdogSettings::default().max_strain);
+    }
 }

@@ -200,6 +200,8 @@ fn cell_setup(base: &Path, law: Option<&Path>, c: &CellSpec) -> Result<Setup, St
             for vi in st.particles.v.iter_mut() {
                 vi.z = -v;
             }
+            // The watchdog's speed limit covers the energy the impact starts with.
+            st.settings.watchdog = crate::scene::run::watchdog_for(&st.loaded.scene, v);
         }
         Change::Shear(s) => {
             let e = Matrix3::new(0.0, 0.0, s, 0.0, 0.0, 0.0, s, 0.0, 0.0);

@@ -33,6 +33,7 @@ mod wall_stress;
 mod walls;
 
 pub use figures::compare;
+pub(crate) use setup::watchdog_for;
 pub use setup::{setup, Setup};
 
 pub use super::summary::Summary;

@@ -7,7 +7,7 @@ use crate::law::{AnyLaw, ClampCounts, ConstitutiveLaw};
 use crate::scene::build::{geostatic_layers, lattice_fill, uniaxial_almansi, ExitShape, Pour};
 use crate::scene::schema::*;
 use crate::scene::{LoadedScene, SceneError};
-use crate::sph::{Boundaries, Dim, DtMode, Particles, Scheme, Settings};
+use crate::sph::{Boundaries, Dim, DtMode, Particles, Scheme, Settings, WatchdogSettings};
 use nalgebra::{Matrix3, Vector3};
 
 /// Everything derived from the scene before step 0 (deterministic: a resumed run rebuilds it).
@@ -215,6 +215,12 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
     }
     let m0 = m0.expect("validated: at least one source");
     let boundaries = build_walls(s, h0)?;
+    let v0 = particles
+        .v
+        .iter()
+        .map(|v| v.norm())
+        .chain(pours.iter().map(|p| p.1.speed))
+        .fold(0.0, f64::max);
     let sv = &s.solver;
     let settings = Settings {
         dim,
@@ -238,6 +244,7 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         alpha: sv.viscosity.alpha,
         beta: sv.viscosity.beta,
         gravity: Vector3::from(s.domain.gravity),
+        watchdog: watchdog_for(s, v0),
         skin_fraction: sv
             .skin_fraction
             .unwrap_or(Settings::default().skin_fraction),
@@ -254,6 +261,20 @@ pub fn setup(loaded: LoadedScene) -> Result<Setup, RunError> {
         m0,
         estimate: est,
     })
+}
+
+/// The watchdog of scene `s` whose fastest IP starts at `v0` (m/s): its speed limit from the
+/// energy the scene can give an IP, free fall over the domain's height along gravity
+/// ([`WatchdogSettings::from_energy`]).
+pub(crate) fn watchdog_for(s: &Scene, v0: f64) -> WatchdogSettings {
+    let g = Vector3::from(s.domain.gravity);
+    let span = si3(&s.domain.max) - si3(&s.domain.min);
+    let height = if g.norm() > 0.0 {
+        span.dot(&g).abs() / g.norm()
+    } else {
+        0.0
+    };
+    WatchdogSettings::from_energy(g.norm(), height, v0)
 }
 
 /// The stored state of a geostatic layer at density `rho`: the uniaxial Almansi strain from
