@@ -297,9 +297,14 @@ fn a_released_block_of_the_shipped_law_comes_to_rest_at_the_dem_heaps_angle() {
 }
 
 /// `grainsph fit calibration/glass-200um.toml` reproduces the shipped law, and
-/// `calibration/glass-200um-monotonic.toml` its file: every coefficient, the state equation,
-/// the cap and the plasticity block to 1e-9 relative (the fit is seeded and deterministic; the
-/// tolerance allows a different summation order on another machine).
+/// `calibration/glass-200um-monotonic.toml` its file: the options and the plasticity block
+/// exactly; every fitted parameter (the state equation, the coefficients, B1, B2) to 1e-9
+/// relative or within 1e-4 of its standard error in the shipped file; the cap's M to 1e-9.
+/// The fit is seeded and deterministic for one build, but it ends where its convergence test
+/// is met, and weakly identified parameters then move with last-bit differences of the
+/// arithmetic: two builds that differ only in code outside the fit ended 2e-8 to 2e-6 apart
+/// relative (B1, whose standard error is 8x its value, the most), at most 2.3e-6 of a
+/// standard error. A refit that found another optimum would differ by standard errors.
 #[test]
 fn the_fits_reproduce_the_shipped_yuu_umekage_laws() {
     for (cfg, law) in [
@@ -317,28 +322,30 @@ fn the_fits_reproduce_the_shipped_yuu_umekage_laws() {
         grainsph::calibrate::run_fit(&root().join(cfg), &out, Some(false)).unwrap();
         let a = LawFile::load_law(&out).unwrap();
         let b = LawFile::load_law(&root().join(law)).unwrap();
-        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300);
         assert_eq!(a.options, b.options, "{cfg}");
         assert_eq!(a.plasticity, b.plasticity, "{cfg}");
-        for (x, y) in [
-            (a.state.gamma, b.state.gamma),
-            (a.state.rho_0, b.state.rho_0),
-            (a.state.rho_max, b.state.rho_max),
-            (a.b1, b.b1),
-            (a.b2, b.b2),
-            (a.yield_cap.unwrap().m, b.yield_cap.unwrap().m),
-        ] {
-            assert!(close(x, y), "{cfg}: {x} vs {y}");
-        }
-        for k in 0..6 {
-            for x in [0.0, 0.01, 0.1, 0.5] {
-                let (u, v) = (a.a[k].eval(x), b.a[k].eval(x));
-                assert!(
-                    close(u, v) || (u - v).abs() < 1e-12,
-                    "{cfg}: A{} at {x}: {u} vs {v}",
-                    k + 1
-                );
-            }
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300);
+        let (ma, mb) = (a.yield_cap.unwrap().m, b.yield_cap.unwrap().m);
+        assert!(close(ma, mb), "{cfg}: M {ma} vs {mb}");
+        let read = |p: &Path| -> serde_json::Value {
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+        };
+        let (ja, jb) = (read(&out), read(&root().join(law)));
+        let (pa, pb) = (
+            ja["fit"]["parameters"].as_array().unwrap(),
+            jb["fit"]["parameters"].as_array().unwrap(),
+        );
+        assert_eq!(pa.len(), pb.len(), "{cfg}");
+        for (x, y) in pa.iter().zip(pb) {
+            let name = y["name"].as_str().unwrap();
+            assert_eq!(x["name"], y["name"], "{cfg}");
+            assert_eq!(x["fixed"], y["fixed"], "{cfg}: {name}");
+            let (u, v) = (x["value"].as_f64().unwrap(), y["value"].as_f64().unwrap());
+            let se = y["se"].as_f64().unwrap_or(0.0);
+            assert!(
+                close(u, v) || (u - v).abs() <= 1e-4 * se,
+                "{cfg}: {name} {u} vs {v} (standard error {se})"
+            );
         }
         let _ = std::fs::remove_file(&out);
         let _ = std::fs::remove_file(out.with_extension("report.json"));
