@@ -63,15 +63,36 @@ pub fn analyse(opts: &SweepOptions, rows: &[Row]) -> Option<Beverloo> {
         errors: vec![],
     };
     for r in rows.iter().filter(|r| r.status == "ok") {
-        let (Some(m), Ok(sc)) = (
-            &r.metrics,
-            crate::scene::load(&opts.scene, &r.variant.overrides),
-        ) else {
+        let Some(m) = &r.metrics else {
+            bev.errors
+                .push(format!("{}: no metrics: left out", r.variant.name));
             continue;
+        };
+        let sc = match crate::scene::load(&opts.scene, &r.variant.overrides) {
+            Ok(sc) => sc,
+            Err(e) => {
+                bev.errors.push(format!(
+                    "{}: the scene does not load ({e}): left out",
+                    r.variant.name
+                ));
+                continue;
+            }
         };
         let Some(Part::OrificeFloor(o)) = sc.scene.geometry.get(name) else {
+            bev.errors.push(format!(
+                "{}: geometry.{name} is not an orifice floor: left out",
+                r.variant.name
+            ));
             continue;
         };
+        if bev.h0_m.is_finite() && (m.h0_m - bev.h0_m).abs() > 1e-12 * bev.h0_m {
+            bev.errors.push(format!(
+                "{}: h0 {} m differs from the other variants' {} m: left out (one fit per \
+                 resolution)",
+                r.variant.name, m.h0_m, bev.h0_m
+            ));
+            continue;
+        }
         let dd = o.diameter.si;
         match (m.discharge_rate, m.discharge_rate_stderr) {
             (Some(w), _) if w > 0.0 && !flowing_at_end(&m.discharge_curve, w) => {
