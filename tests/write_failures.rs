@@ -34,6 +34,41 @@ fn limited(kib: u32, args: &[&str], cwd: &Path) -> (i32, String) {
     )
 }
 
+/// `grainsph run SCENE -o out` (in `cwd`, one thread, no figures) with the settle and
+/// discharge stages set to the durations given, under a file-size limit of `kib` KiB.
+fn limited_run(kib: u32, scene: &Path, settle: &str, discharge: &str, cwd: &Path) -> (i32, String) {
+    let settle = format!("stages.settle.duration=\"{settle}\"");
+    let discharge = format!("stages.discharge.duration=\"{discharge}\"");
+    limited(
+        kib,
+        &[
+            "run",
+            scene.to_str().unwrap(),
+            "--no-figures",
+            "--quiet",
+            "--threads",
+            "1",
+            "--set",
+            &settle,
+            "--set",
+            &discharge,
+            "-o",
+            "out",
+        ],
+        cwd,
+    )
+}
+
+/// No temporary file (`NAME.tmp.*`) is left in `d`.
+fn no_temporary_files(d: &Path) {
+    let stray: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp."))
+        .collect();
+    assert!(stray.is_empty(), "{stray:?}");
+}
+
 /// The folder holds exactly `names` (no temporary file left behind).
 fn holds_only(d: &Path, names: &[&str]) {
     let mut got: Vec<String> = std::fs::read_dir(d)
@@ -132,24 +167,7 @@ fn a_failed_run_write_is_an_error_naming_the_file() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("summary.json"), "previous\n").unwrap();
     let scene = root().join("examples/hopper-preview.toml");
-    let (code, err) = limited(
-        64,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--no-figures",
-            "--quiet",
-            "--threads",
-            "1",
-            "--set",
-            "stages.settle.duration=\"20 ms\"",
-            "--set",
-            "stages.discharge.duration=\"0.3 s\"",
-            "-o",
-            "out",
-        ],
-        &d,
-    );
+    let (code, err) = limited_run(64, &scene, "20 ms", "0.3 s", &d);
     assert_ne!(code, 0, "{err}");
     assert!(
         err.contains("hopper-preview.h5") || err.contains("hopper-preview.xdmf"),
@@ -159,12 +177,7 @@ fn a_failed_run_write_is_an_error_naming_the_file() {
         std::fs::read_to_string(out.join("summary.json")).unwrap(),
         "previous\n"
     );
-    let stray: Vec<String> = std::fs::read_dir(&out)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|n| n.contains(".tmp."))
-        .collect();
-    assert!(stray.is_empty(), "{stray:?}");
+    no_temporary_files(&out);
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -176,32 +189,10 @@ fn a_failed_gas_write_is_an_error_naming_the_gas_file() {
     let d = tmp("gas");
     let out = d.join("out");
     let scene = root().join("examples/hopper-air-preview.toml");
-    let (code, err) = limited(
-        200,
-        &[
-            "run",
-            scene.to_str().unwrap(),
-            "--no-figures",
-            "--quiet",
-            "--threads",
-            "1",
-            "--set",
-            "stages.settle.duration=\"5 ms\"",
-            "--set",
-            "stages.discharge.duration=\"5 ms\"",
-            "-o",
-            "out",
-        ],
-        &d,
-    );
+    let (code, err) = limited_run(200, &scene, "5 ms", "5 ms", &d);
     assert_ne!(code, 0, "{err}");
     assert!(err.contains("hopper-air-preview-gas.h5"), "{err}");
     assert!(!out.join("summary.json").exists());
-    let stray: Vec<String> = std::fs::read_dir(&out)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-        .filter(|n| n.contains(".tmp."))
-        .collect();
-    assert!(stray.is_empty(), "{stray:?}");
+    no_temporary_files(&out);
     let _ = std::fs::remove_dir_all(&d);
 }
