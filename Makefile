@@ -106,4 +106,5 @@ samples: build
 calibrate: build
 	$(BIN) fit calibration/glass-200um.toml -o calibration/glass-200um.json
 	$(BIN) fit calibration/glass-200um-monotonic.toml -o calibration/glass-200um-monotonic.json
+	$(BIN) fit calibration/glass-200um-lode.toml -o calibration/glass-200um-lode.json
 	$(BIN) fit calibration/glass-200um-mu-i.toml -o calibration/glass-200um-mu-i.json

@@ -206,6 +206,17 @@ def main():
                 sxx = mean([c["pxx"] for c in tail])
                 sinf = math.sqrt(((sxx - syy) / 2.0) ** 2 + txy ** 2) / ((sxx + syy) / 2.0)
                 fig = f"steady (gamma 0.27-0.45): P {p:.4g} Pa, sxy/syy {txy/syy:.3f}, in-plane phi_f {math.degrees(math.asin(sinf)):.1f} deg, I {i_num:.2g}"
+        elif name.startswith(("axc", "axe")):
+            r = rate_of(name)
+            tail = cell[int(0.6 * len(cell)):]  # last 40 % of the strain (eps_zz magnitude 0.24-0.40)
+            p = mean([derived(c)[0] for c in tail])
+            # principal stresses are the diagonal (no tilt); sigma_1 >= sigma_2 >= sigma_3
+            srt = [sorted((c["pxx"], c["pyy"], c["pzz"]), reverse=True) for c in tail]
+            q = mean([math.sqrt(((a - b) ** 2 + (b - c) ** 2 + (c - a) ** 2) / 2.0) for a, b, c in srt])
+            phi_f = mean([math.degrees(math.asin((a - c) / (a + c))) for a, b, c in srt])
+            b = mean([(m - c) / (a - c) for a, m, c in srt])
+            i_num = math.sqrt(3.0) * r * D / math.sqrt(p / RHO_S)  # sqrt(2 D':D') = sqrt(3) r
+            fig = f"steady (eps_zz magnitude 0.24-0.40): P {p:.4g} Pa, q/P {q/p:.3f}, Mohr-Coulomb phi_f {phi_f:.1f} deg, b {b:.2f}, I {i_num:.2g}"
         elif name.startswith(("flow", "cyc_", "rev_")):
             fig = "states a heap passes through: see analyze_flow.py"
         try:

@@ -486,6 +486,29 @@ def lig_flow(tag, r, eps):
     return s
 
 
+def lig_axi(tag, r, sense):
+    """constant-volume axisymmetric shear of the relaxed packing at phi = tag: z trate -r
+    (compression, sense +1: sigma_1 along z, sigma_2 = sigma_3, Lode b = 0) or +r (extension,
+    sense -1: sigma_1 = sigma_2 > sigma_3, b = 1), x and y trate +-r/2, to |eps_zz| = 0.4 (the
+    plane-strain runs' shear strain eps_1 - eps_3 = 0.6). By the material's isotropy the two
+    lateral stresses are equal, so these runs fix the friction angle at the two ends of the
+    Lode range; the plane-strain runs sit at b ~ 0.27 between them."""
+    eps = 0.40
+    name = f"{'axc' if sense > 0 else 'axe'}{tag[2:]}_r{r:g}"
+    rates = (sense * r / 2.0, sense * r / 2.0, -sense * r)
+    what = "compression" if sense > 0 else "extension"
+    nprint = divisor_at_most(ISO_PRINT, steps(eps / r) // 300)
+    half = steps(eps / r / 2, nprint)
+    s = lig_restart_head(tag, f"{name} (LIGGGHTS)",
+                         f"constant-volume axisymmetric {what} at phi {tag}: z trate {rates[2]:+g}/s, x and y trate {rates[0]:+g}/s, to |true strain| {eps} along z")
+    s += lig_outputs(nprint, nprint * 20)
+    s += affine(rates, 1.0)
+    s += "fix def all deform 1 " + " ".join(f"{ax} trate {v:g}" for ax, v in zip("xyz", rates)) + " remap v\n"
+    s += f"# frames at half and full strain\nrun {half - nprint}\n" + frame_end("lig", nprint)
+    s += f"run {half - nprint}\n" + frame_end("lig", nprint) + "unfix def\n"
+    return s
+
+
 def lig_cyc_uni(tag):
     r, legs = CYC_UNI_RATE, strain_path(CYC_UNI_PATH)
     ntot = sum(steps(de / r) for _, de in legs)
@@ -530,6 +553,9 @@ def build():
     # states a heap passes through (names outside the calibration globs iso, uni*, ps*, lmp_*)
     for tag, r, eps in FLOW_RUNS + FLOW_EXTRA:
         RUNS[f"flow{tag[2:]}_r{r:g}"] = lig_flow(tag, r, eps)
+    # the Lode dependence of the friction angle: triaxial compression and extension (b = 0, 1)
+    for sense in (1, -1):
+        RUNS[f"{'axc' if sense > 0 else 'axe'}60_r20"] = lig_axi("0.60", 20.0, sense)
     RUNS["cyc_uni60"] = lig_cyc_uni("0.60")
     RUNS[f"cyc_ps60_r{CYC_PS_RATE:g}"] = lig_ps_path(f"cyc_ps60_r{CYC_PS_RATE:g}", "0.60", CYC_PS_RATE, CYC_PS_PATH, "plane-strain shear cycle")
     RUNS[f"rev_ps60_r{REV_RATE:g}"] = lig_ps_path(f"rev_ps60_r{REV_RATE:g}", "0.60", REV_RATE, REV_PATH, "shear reversal")

@@ -24,11 +24,13 @@ ALL="iso uni55 uni58 uni60 ps60_r2 ps60_r20 ps60_r200 ps60_r2000 ps62_r2 ps62_r2
 # states a heap passes through (README): steady shear below/near jamming, cycles, reversal
 ALL="$ALL flow55_r20 flow55_r200 flow56_r200 flow565_r200 flow57_r20 flow57_r200 flow59_r10"
 ALL="$ALL cyc_uni60 cyc_ps60_r20 rev_ps60_r20"
+# the Lode dependence: axisymmetric compression and extension at constant volume
+ALL="$ALL axc60_r20 axe60_r20"
 # decks written but not shipped (size budget; figures in the README), run with
 #   RUNS_DIR=runs-extra dem-data/run_all.sh flow55_r2000 flow56_r20 flow565_r20 flow575_r20 \
 #     flow58_r20 flow58_r200 flow585_r20
 LIST="${*:-$ALL}"
-TRIM_LAST="ps60_r2 ps60_r20 ps62_r2 ps62_r20 lmp_ss60_r5 lmp_tp60_r5"
+TRIM_LAST="ps60_r2 ps60_r20 ps62_r2 ps62_r20 lmp_ss60_r5 lmp_tp60_r5 axc60_r20 axe60_r20"
 [ -f "$TIMES" ] || printf 'run\tengine\twall_s\tsteps\tatoms\tdate_utc\n' > "$TIMES"
 # a rerun replaces its earlier line
 for run in $LIST; do sed -i "/^$run\t/d" "$TIMES"; done

@@ -157,11 +157,15 @@ enum Cmd {
         title: String,
     },
     /// Benchmark the SPH core on a 3D granular block (10^4 and 10^5 particles by default).
-    /// Law pass cost per IP of each law side by side (shipped and monotonic Yuu & Umekage, mu(I)).
+    /// Law pass cost per IP of each law side by side (shipped, Lode-cap and monotonic Yuu &
+    /// Umekage, mu(I)).
     BenchLaw {
         /// Yuu & Umekage law file (the shipped reading).
         #[arg(long, default_value = "calibration/glass-200um.json")]
         yuu: std::path::PathBuf,
+        /// Yuu & Umekage law file with the Lode-smooth yield cap.
+        #[arg(long, default_value = "calibration/glass-200um-lode.json")]
+        lode: std::path::PathBuf,
         /// Yuu & Umekage law file of the monotonic-loading reading.
         #[arg(long, default_value = "calibration/glass-200um-monotonic.json")]
         monotonic: std::path::PathBuf,
@@ -244,17 +248,19 @@ fn main() {
         }
         Cmd::BenchLaw {
             yuu,
+            lode,
             monotonic,
             mu_i,
             states,
             json,
         } => (|| -> anyhow::Result<()> {
             let y = grainsph::law::LawFile::load_law(&yuu)?;
+            let l = grainsph::law::LawFile::load_law(&lode)?;
             let mono = grainsph::law::LawFile::load_law(&monotonic)?;
             let grainsph::law::AnyLaw::MuI(m) = grainsph::law::AnyLaw::load(&mu_i)? else {
                 anyhow::bail!("{}: not a mu_i law file", mu_i.display());
             };
-            let (costs, txt) = grainsph::sph::bench::run_law_bench(&y, &mono, &m, states);
+            let (costs, txt) = grainsph::sph::bench::run_law_bench(&y, &l, &mono, &m, states);
             if json {
                 println!("{}", serde_json::to_string_pretty(&costs)?);
             } else {

@@ -297,9 +297,10 @@ fn a_released_block_of_the_shipped_law_comes_to_rest_at_the_dem_heaps_angle() {
 }
 
 /// `grainsph fit calibration/glass-200um.toml` reproduces the shipped law, and
-/// `calibration/glass-200um-monotonic.toml` its file: the options and the plasticity block
-/// exactly; every fitted parameter (the state equation, the coefficients, B1, B2) to 1e-9
-/// relative or within 1e-4 of its standard error in the shipped file; the cap's M to 1e-9.
+/// `calibration/glass-200um-monotonic.toml` and `glass-200um-lode.toml` their files: the
+/// options and the plasticity block exactly; every fitted parameter (the state equation, the
+/// coefficients, B1, B2) to 1e-9 relative or within 1e-4 of its standard error in the shipped
+/// file; the cap's M to 1e-9 and its section (alpha, a grid point) exactly.
 /// The fit is seeded and deterministic for one build, but it ends where its convergence test
 /// is met, and weakly identified parameters then move with last-bit differences of the
 /// arithmetic: two builds that differ only in code outside the fit ended 2e-8 to 2e-6 apart
@@ -313,6 +314,10 @@ fn the_fits_reproduce_the_shipped_yuu_umekage_laws() {
             "calibration/glass-200um.json",
         ),
         ("calibration/glass-200um-monotonic.toml", MONOTONIC),
+        (
+            "calibration/glass-200um-lode.toml",
+            "calibration/glass-200um-lode.json",
+        ),
     ] {
         let out = std::env::temp_dir().join(format!(
             "grainsph-refit-{}-{}.json",
@@ -327,6 +332,11 @@ fn the_fits_reproduce_the_shipped_yuu_umekage_laws() {
         let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1e-300);
         let (ma, mb) = (a.yield_cap.unwrap().m, b.yield_cap.unwrap().m);
         assert!(close(ma, mb), "{cfg}: M {ma} vs {mb}");
+        assert_eq!(
+            a.yield_cap.unwrap().lode,
+            b.yield_cap.unwrap().lode,
+            "{cfg}"
+        );
         let read = |p: &Path| -> serde_json::Value {
             serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
         };

@@ -3,7 +3,10 @@
 
 use grainsph::calibrate::config::YieldCapConfig;
 use grainsph::calibrate::yield_cap;
-use grainsph::law::yield_cap::{friction_angle_deg, invariants, CapAction, DruckerPrager};
+use grainsph::law::yield_cap::{
+    friction_angle_deg, invariants, lode_sin3, lode_sin3_of_b, mean_and_deviator, CapAction,
+    YieldCap,
+};
 use grainsph::law::{ClampCounts, ConstitutiveLaw, LawFile, YuuUmekage};
 use grainsph::samples::Sample;
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -27,7 +30,7 @@ const M: f64 = 0.99;
 /// bitwise unchanged; p <= 0 gives zero. The random set has all three cases.
 #[test]
 fn return_map_lands_on_the_cone_keeps_p_and_leaves_admissible_states_bitwise() {
-    let cap = DruckerPrager { m: M };
+    let cap = YieldCap::drucker_prager(M);
     let mut rng = Lcg(42);
     let (mut kept, mut scaled, mut zeroed) = (0, 0, 0);
     for _ in 0..20000 {
@@ -77,7 +80,7 @@ fn return_map_lands_on_the_cone_keeps_p_and_leaves_admissible_states_bitwise() {
 /// the cap uses invariants only.
 #[test]
 fn cap_commutes_with_rotation() {
-    let cap = DruckerPrager { m: M };
+    let cap = YieldCap::drucker_prager(M);
     let mut rng = Lcg(7);
     for _ in 0..2000 {
         let s = rng.sym(3e4, 2e4);
@@ -98,7 +101,7 @@ fn cap_commutes_with_rotation() {
 /// a cutoff leaves, e.g. a laterally extended column) is brought to q/p = M.
 #[test]
 fn capped_psd_stress_stays_psd() {
-    let cap = DruckerPrager { m: M };
+    let cap = YieldCap::drucker_prager(M);
     let uni = Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, 1e3));
     let (p, q) = invariants(&uni);
     assert!((q / p - 3.0).abs() < 1e-12);
@@ -287,6 +290,8 @@ fn fit_takes_the_quantile_of_the_steady_training_pool() {
         steady_fraction: 0.4,
         min_pressure: 1000.0,
         quantile: 0.5,
+        form: "drucker_prager".into(),
+        alpha: None,
     };
     let (cap, fit) = yield_cap::fit(&cfg, &s, &held).unwrap();
     // Pool: q/p 0.5, 0.6, 0.7 (0.8 replaced by the low-pressure sample): median 0.6.
@@ -435,4 +440,265 @@ fn solver_stresses_stay_inside_the_cone() {
         worst2 > 1.5 * m,
         "without the cap q/p reached only {worst2}"
     );
+}
+
+/// A principal stress state with mean `p`, q/p = `r` and Lode parameter `b`, rotated by `rot`.
+fn state_b(p: f64, r: f64, b: f64, rot: &Matrix3<f64>) -> Matrix3<f64> {
+    // Deviator of (1, b, 0) scaled to q = r p.
+    let m = (1.0 + b) / 3.0;
+    let d = Vector3::new(1.0 - m, b - m, -m);
+    let q1 = (1.5 * d.norm_squared()).sqrt();
+    let s = Matrix3::identity() * p + Matrix3::from_diagonal(&(d * (r * p / q1)));
+    rot * s * rot.transpose()
+}
+
+/// The Lode-smooth section (Sheng et al. 2000): its slope is M in triaxial compression and
+/// alpha M in extension (exact: g is 1 and alpha there); alpha = (3 - sin phi)/(3 + sin phi)
+/// gives the Mohr-Coulomb angle phi at both corners (1e-9 deg); alpha = 1 is the circle
+/// (1e-12); and the section is convex for alpha in [0.62, 1]: the midpoint of any two stresses
+/// on it at the same p is admissible (2000 random pairs per alpha).
+#[test]
+fn lode_smooth_section_meets_its_corners_and_is_convex() {
+    assert!((lode_sin3_of_b(0.0) - 1.0).abs() < 1e-12);
+    assert!((lode_sin3_of_b(1.0) + 1.0).abs() < 1e-12);
+    assert!(lode_sin3_of_b(0.5).abs() < 1e-12);
+    for phi in [20.0f64, 26.0, 35.0, 44.0] {
+        let sp = phi.to_radians().sin();
+        let alpha = (3.0 - sp) / (3.0 + sp);
+        let m = 6.0 * sp / (3.0 - sp);
+        let cap = YieldCap::lode_smooth(m, alpha);
+        assert!(cap.check().is_none(), "{phi}");
+        assert!((cap.friction_angle_deg(0.0) - phi).abs() < 1e-9);
+        assert!((cap.friction_angle_deg(1.0) - phi).abs() < 1e-9);
+        // Between the corners the smooth section lies outside the Mohr-Coulomb hexagon's
+        // inscribed circle and within its circumscribed one: phi_tc <= angle <= DP's.
+        for b in [0.25, 0.5, 0.75] {
+            let a = cap.friction_angle_deg(b);
+            assert!(
+                a >= phi - 1e-9 && a <= friction_angle_deg(m, b) + 1e-9,
+                "{phi} {b} {a}"
+            );
+        }
+    }
+    let circle = YieldCap::lode_smooth(M, 1.0);
+    for b in [0.0, 0.3, 0.7, 1.0] {
+        assert!((circle.friction_angle_deg(b) - friction_angle_deg(M, b)).abs() < 1e-12);
+    }
+    assert!(YieldCap::lode_smooth(M, 0.61).check().is_some());
+    assert!(YieldCap::lode_smooth(M, 1.01).check().is_some());
+    let mut rng = Lcg(5);
+    for alpha in [0.62, 0.75, 0.9] {
+        let cap = YieldCap::lode_smooth(M, alpha);
+        for _ in 0..2000 {
+            let on = |b: f64| {
+                let s0 = state_b(1e4, 1.0, b, &Matrix3::identity());
+                let r = cap.slope_of(&s0);
+                state_b(1e4, r, b, &Matrix3::identity())
+            };
+            let (b1, b2) = (0.5 + 0.5 * rng.next(), 0.5 + 0.5 * rng.next());
+            let mid = (on(b1) + on(b2)) * 0.5;
+            let (p, q) = invariants(&mid);
+            assert!(
+                q <= cap.slope_of(&mid) * p * (1.0 + 1e-12),
+                "alpha {alpha}: b {b1} {b2}"
+            );
+        }
+    }
+}
+
+/// The return onto the Lode-smooth cone: inadmissible stresses land on it (q = M g p to 1e-12)
+/// with p and the Lode angle kept (radial in the deviatoric plane), admissible ones come back
+/// bitwise, p <= 0 gives zero; and the return commutes with rotation (1e-12).
+#[test]
+fn lode_smooth_return_is_radial_and_objective() {
+    let cap = YieldCap::lode_smooth(M, 0.8);
+    let mut rng = Lcg(21);
+    let (mut kept, mut scaled) = (0, 0);
+    for _ in 0..20000 {
+        let s = rng.sym(3e4, 2e4);
+        let (p, dev) = mean_and_deviator(&s);
+        let q = (1.5 * dev.norm_squared()).sqrt();
+        let (out, act) = cap.apply(&s);
+        match act {
+            CapAction::Kept => {
+                kept += 1;
+                assert!(p >= 0.0 && q <= cap.slope_of(&s) * p);
+                assert_eq!(out, s);
+            }
+            CapAction::Scaled => {
+                scaled += 1;
+                let (p2, dev2) = mean_and_deviator(&out);
+                let q2 = (1.5 * dev2.norm_squared()).sqrt();
+                assert!((p2 - p).abs() <= 1e-15 * s.norm());
+                assert!((q2 / (cap.slope_of(&out) * p) - 1.0).abs() <= 1e-12);
+                assert!((lode_sin3(&dev2, q2) - lode_sin3(&dev, q)).abs() <= 1e-9);
+                assert!(q > cap.slope_of(&s) * p);
+            }
+            CapAction::Zeroed => assert!(p <= 0.0),
+        }
+        let axis = Vector3::new(rng.next(), rng.next(), rng.next() + 1.5);
+        let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), rng.next() * 3.0)
+            .into_inner();
+        let a = cap.apply(&(r * s * r.transpose())).0;
+        let b = r * out * r.transpose();
+        assert!((a - b).norm() <= 1e-12 * s.norm());
+    }
+    assert!(kept > 100 && scaled > 100, "{kept} {scaled}");
+}
+
+/// The Lode-smooth fit on constructed steady states: samples at b = 0, 0.27 and 1 whose q/p
+/// follow a section with alpha 0.8 and level 0.9, with +-2 % scatter. The fit recovers alpha
+/// within 0.01, puts M at the quantile of (q/p)/g (its 0.5 quantile within 2 % of 0.9), and
+/// its RMS is below the circle's. A pool of plane-strain states alone (sin 3 theta ~ 0.6) is
+/// refused as not exciting alpha, and a fixed alpha is taken as given.
+#[test]
+fn lode_smooth_fit_recovers_the_section_and_refuses_a_narrow_pool() {
+    let truth = YieldCap::lode_smooth(0.9, 0.8);
+    let mut rng = Lcg(9);
+    let mut s = Vec::new();
+    for (run, b) in [("axc", 0.0), ("ps", 0.27), ("axe", 1.0)] {
+        for k in 0..200 {
+            let r = truth.m * truth.lode_factor(lode_sin3_of_b(b)) * (1.0 + 0.02 * rng.next());
+            s.push(sample(run, k, state_b(3e4, r, b, &Matrix3::identity())));
+        }
+    }
+    let held = vec![false; s.len()];
+    let cfg = YieldCapConfig {
+        runs: vec!["ax*".into(), "ps".into()],
+        steady_fraction: 1.0,
+        min_pressure: 1000.0,
+        quantile: 0.5,
+        form: "lode_smooth".into(),
+        alpha: None,
+    };
+    let (cap, fit) = yield_cap::fit(&cfg, &s, &held).unwrap();
+    let lode = fit.lode.as_ref().unwrap();
+    assert!((cap.alpha() - 0.8).abs() < 0.01, "alpha {}", cap.alpha());
+    assert!((cap.m / 0.9 - 1.0).abs() < 0.02, "M {}", cap.m);
+    assert!(
+        lode.rms_q_over_p < 0.5 * lode.rms_q_over_p_circle,
+        "{lode:?}"
+    );
+    assert_eq!(lode.per_run.len(), 3);
+    let narrow = YieldCapConfig {
+        runs: vec!["ps".into()],
+        ..cfg.clone()
+    };
+    let e = yield_cap::fit(&narrow, &s, &held).unwrap_err().to_string();
+    assert!(e.contains("not excited") && e.contains("alpha"), "{e}");
+    let fixed = YieldCapConfig {
+        alpha: Some(0.7),
+        ..narrow
+    };
+    let (c, f) = yield_cap::fit(&fixed, &s, &held).unwrap();
+    assert_eq!(c.alpha(), 0.7);
+    assert_eq!(f.lode.unwrap().how, "fixed");
+}
+
+/// The Lode-smooth law-file block round-trips and names its field when alpha is missing, out
+/// of range or given to the circle.
+#[test]
+fn lode_smooth_law_file_block_round_trips_and_rejects_bad_alpha() {
+    let text = std::fs::read_to_string(shipped_path()).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["yield_cap"]["form"] = "lode_smooth".into();
+    v["yield_cap"]["alpha"] = serde_json::json!({"value": 0.8, "unit": "1"});
+    let f = LawFile::parse(&v.to_string(), Path::new("l.json")).unwrap();
+    let law: YuuUmekage = f.to_law(Path::new("l.json")).unwrap();
+    assert_eq!(
+        law.yield_cap.unwrap(),
+        YieldCap::lode_smooth(f.yield_cap.as_ref().unwrap().m.value, 0.8)
+    );
+    let g = LawFile::parse(
+        &serde_json::to_string_pretty(&f).unwrap(),
+        Path::new("l.json"),
+    )
+    .unwrap();
+    assert_eq!(f, g);
+    let bad = |edit: &dyn Fn(&mut serde_json::Value)| -> String {
+        let mut w = v.clone();
+        edit(&mut w);
+        match LawFile::parse(&w.to_string(), Path::new("l.json")) {
+            Ok(_) => panic!("must fail"),
+            Err(e) => e.to_string(),
+        }
+    };
+    let e = bad(&|w| w["yield_cap"]["alpha"]["value"] = 0.5.into());
+    assert!(e.contains("yield_cap.alpha"), "{e}");
+    let e = bad(&|w| {
+        w["yield_cap"].as_object_mut().unwrap().remove("alpha");
+    });
+    assert!(e.contains("yield_cap.alpha"), "{e}");
+    let e = bad(&|w| w["yield_cap"]["form"] = "drucker_prager".into());
+    assert!(e.contains("yield_cap.alpha"), "{e}");
+}
+
+/// The Lode-smooth option follows the DEM's axisymmetric runs, computed here from
+/// `dem-data/samples.csv` with own code (last 40 % of each run, p >= 1 kPa, medians):
+/// - the DEM's q/p in extension over compression is 0.7-0.9: the circle (1) is not the
+///   material's section, nor is Mohr-Coulomb at the compression angle ((3 - sin)/(3 + sin),
+///   0.75) off by more than 0.05;
+/// - the option's alpha is within 0.05 of that ratio (alpha is fitted over the whole pool, the
+///   ratio from two runs);
+/// - its friction angles in compression and extension are at or above the DEM's medians and
+///   within 3.5 deg of them (the cap is the 99th percentile; the steady state's angle spreads
+///   over ~3 deg), while the circle's extension angle is more than 6 deg above the DEM's.
+#[test]
+fn the_lode_cap_follows_the_dem_compression_and_extension_runs() {
+    let samples = grainsph::samples::read_csv_file(&root().join("dem-data/samples.csv")).unwrap();
+    let median_of = |run: &str| -> (f64, f64) {
+        let mut v: Vec<&Sample> = samples.iter().filter(|s| s.run == run).collect();
+        assert!(!v.is_empty(), "{run}");
+        v.sort_by_key(|s| s.step);
+        let keep = (v.len() as f64 * 0.4).ceil() as usize;
+        let (mut r, mut a) = (Vec::new(), Vec::new());
+        for s in &v[v.len() - keep..] {
+            let p = s.s.trace() / 3.0;
+            if p < 1000.0 {
+                continue;
+            }
+            let dv = s.s - Matrix3::identity() * p;
+            r.push((1.5 * (dv * dv).trace()).sqrt() / p);
+            let mut l: Vec<f64> = s.s.symmetric_eigenvalues().iter().copied().collect();
+            l.sort_by(|a, b| b.partial_cmp(a).unwrap());
+            a.push(((l[0] - l[2]) / (l[0] + l[2])).asin().to_degrees());
+        }
+        let med = |v: &mut Vec<f64>| {
+            v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            let n = v.len();
+            if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            }
+        };
+        (med(&mut r), med(&mut a))
+    };
+    let (rc, ac) = median_of("axc60_r20");
+    let (re, ae) = median_of("axe60_r20");
+    let ratio = re / rc;
+    assert!((0.7..=0.9).contains(&ratio), "DEM ratio {ratio}");
+    let sp = ac.to_radians().sin();
+    assert!(
+        (ratio - (3.0 - sp) / (3.0 + sp)).abs() < 0.05,
+        "{ratio} vs MC"
+    );
+    let lode = LawFile::load_law(&root().join("calibration/glass-200um-lode.json"))
+        .unwrap()
+        .yield_cap
+        .unwrap();
+    assert!(
+        (lode.alpha() - ratio).abs() < 0.05,
+        "alpha {} vs {ratio}",
+        lode.alpha()
+    );
+    for (b, dem) in [(0.0, ac), (1.0, ae)] {
+        let phi = lode.friction_angle_deg(b);
+        assert!(phi >= dem && phi <= dem + 3.5, "b {b}: {phi} vs DEM {dem}");
+    }
+    let circle = LawFile::load_law(&shipped_path())
+        .unwrap()
+        .yield_cap
+        .unwrap();
+    assert!(circle.friction_angle_deg(1.0) > ae + 6.0);
 }

@@ -339,6 +339,9 @@ impl Default for FitConfig {
 fn steady() -> f64 {
     0.4
 }
+fn circular() -> String {
+    "drucker_prager".into()
+}
 fn q99() -> f64 {
     0.99
 }
@@ -364,6 +367,14 @@ pub struct YieldCapConfig {
     /// Quantile of q/p taken as M, in (0, 1]; 1 = the maximum (default 0.99).
     #[serde(default = "q99")]
     pub quantile: f64,
+    /// Section of the cone: "drucker_prager" (circular, the default) or "lode_smooth"
+    /// (Sheng et al.'s section, `law::yield_cap`).
+    #[serde(default = "circular")]
+    pub form: String,
+    /// "lode_smooth" only: the extension-to-compression ratio of q/p. Absent: fitted from the
+    /// pool (its Lode angles must span compression and extension).
+    #[serde(default)]
+    pub alpha: Option<f64>,
 }
 
 /// The elasto-plastic reading of the fitted law (`law::Plasticity`): not fitted, written into

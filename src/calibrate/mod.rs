@@ -1224,6 +1224,18 @@ pub fn run_fit(
             f.dem_friction_angle_mean_deg,
             c.friction_angle_deg(0.5)
         ));
+        if let Some(l) = &f.lode {
+            msg.push_str(&format!(
+                "\nLode-smooth section: alpha = {:.3} ({}; sin 3 theta over [{:.2}, {:.2}]), friction angle {:.2} deg in triaxial extension; RMS of q/p about its median level {:.4} (the circle's {:.4})",
+                l.alpha,
+                l.how,
+                l.sin3_range[0],
+                l.sin3_range[1],
+                c.friction_angle_deg(1.0),
+                l.rms_q_over_p,
+                l.rms_q_over_p_circle
+            ));
+        }
     }
     if plots.unwrap_or(cfg.fit.plots) {
         let dir = PathBuf::from(format!("{}-plots", stem.display()));

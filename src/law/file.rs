@@ -7,7 +7,7 @@
 
 use super::family::{Coef, Family};
 use super::state::{StateEquation, StateForm};
-use super::yield_cap::{friction_angle_deg, DruckerPrager, YieldCapFit};
+use super::yield_cap::{Lode, YieldCap, YieldCapFit};
 use super::yuu_umekage::{LawOptions, Plasticity, Units, Validity, YuuUmekage};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -109,30 +109,36 @@ pub struct Provenance {
     pub notes: String,
 }
 
-/// Equivalent Mohr-Coulomb angles of a yield cap, degrees (informative: recomputed from M
-/// when written, not read back).
+/// Equivalent Mohr-Coulomb angles of a yield cap, degrees (informative: recomputed from the
+/// cap when written, not read back).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrictionAngles {
-    /// Triaxial compression (b = 0): sin(phi) = 3M/(6 + M).
+    /// Triaxial compression (b = 0); for the circle sin(phi) = 3M/(6 + M).
     pub triaxial_compression: f64,
-    /// Plane strain with sigma_2 = p (b = 1/2): sin(phi) = M/sqrt(3).
+    /// Plane strain with sigma_2 = p (b = 1/2); for the circle sin(phi) = M/sqrt(3).
     pub plane_strain_sigma2_eq_p: f64,
+    /// Triaxial extension (b = 1); for the circle sin(phi) = 3M/(6 - M).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub triaxial_extension: Option<f64>,
     /// At the mean b of the DEM samples M was fitted on (absent for a hand-written cap).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub at_dem_lode_b: Option<f64>,
 }
 
-/// Yield cap block: a Drucker-Prager cone q <= M p on the static + rate stress
+/// Yield cap block: a cohesionless cone q <= M g(theta) p on the static + rate stress
 /// (q = sqrt(3/2 s:s), p = tr(sigma)/3; see `law::yield_cap`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct YieldCapFile {
-    /// Only "drucker_prager".
+    /// "drucker_prager" (circular section) or "lode_smooth" (Sheng et al.'s section).
     pub form: String,
-    /// Cone slope M, unit "1".
+    /// Cone slope M (in triaxial compression for "lode_smooth"), unit "1".
     #[serde(rename = "M")]
     pub m: Quantity,
+    /// "lode_smooth" only: q/p in triaxial extension over q/p in compression, unit "1".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Quantity>,
     /// Equivalent friction angles (informative).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub friction_angle_deg: Option<FrictionAngles>,
@@ -142,18 +148,65 @@ pub struct YieldCapFile {
 }
 
 impl YieldCapFile {
-    /// Block for cap `c`, with the fit record `fit` (its mean Lode b gives the third angle).
-    pub fn new(c: &DruckerPrager, fit: Option<YieldCapFit>) -> YieldCapFile {
+    /// Block for cap `c`, with the fit record `fit` (its mean Lode b gives the last angle).
+    pub fn new(c: &YieldCap, fit: Option<YieldCapFit>) -> YieldCapFile {
+        let (form, alpha) = match c.lode {
+            Lode::Circular => ("drucker_prager", None),
+            Lode::Smooth { alpha } => ("lode_smooth", Some(Quantity::new(alpha, "1"))),
+        };
         YieldCapFile {
-            form: "drucker_prager".into(),
+            form: form.into(),
             m: Quantity::new(c.m, "1"),
+            alpha,
             friction_angle_deg: Some(FrictionAngles {
-                triaxial_compression: friction_angle_deg(c.m, 0.0),
-                plane_strain_sigma2_eq_p: friction_angle_deg(c.m, 0.5),
-                at_dem_lode_b: fit.as_ref().map(|f| friction_angle_deg(c.m, f.lode_b_mean)),
+                triaxial_compression: c.friction_angle_deg(0.0),
+                plane_strain_sigma2_eq_p: c.friction_angle_deg(0.5),
+                triaxial_extension: Some(c.friction_angle_deg(1.0)),
+                at_dem_lode_b: fit.as_ref().map(|f| c.friction_angle_deg(f.lode_b_mean)),
             }),
             fit,
         }
+    }
+
+    /// The cap this block describes; errors name the field (`q` reads a checked quantity).
+    pub fn to_cap(
+        &self,
+        q: &dyn Fn(&str, &Quantity, &str) -> Result<f64, LawFileError>,
+        bad: &dyn Fn(&str, String) -> LawFileError,
+    ) -> Result<YieldCap, LawFileError> {
+        let m = q("yield_cap.M", &self.m, "1")?;
+        let c = match (self.form.as_str(), &self.alpha) {
+            ("drucker_prager", None) => YieldCap::drucker_prager(m),
+            ("drucker_prager", Some(_)) => {
+                return Err(bad(
+                    "yield_cap.alpha",
+                    "alpha belongs to form 'lode_smooth' (the circular section has none)".into(),
+                ))
+            }
+            ("lode_smooth", Some(a)) => YieldCap::lode_smooth(m, q("yield_cap.alpha", a, "1")?),
+            ("lode_smooth", None) => {
+                return Err(bad(
+                    "yield_cap.alpha",
+                    "form 'lode_smooth' needs alpha (q/p in extension over q/p in compression)"
+                        .into(),
+                ))
+            }
+            (f, _) => {
+                return Err(bad(
+                    "yield_cap.form",
+                    format!("unknown yield cap form '{f}' (known: drucker_prager, lode_smooth)"),
+                ))
+            }
+        };
+        if let Some(msg) = c.check() {
+            let field = if msg.contains("alpha") {
+                "yield_cap.alpha"
+            } else {
+                "yield_cap.M"
+            };
+            return Err(bad(field, msg));
+        }
+        Ok(c)
     }
 }
 
@@ -538,24 +591,7 @@ impl LawFile {
             validity: self.validity,
             yield_cap: match &self.yield_cap {
                 None => None,
-                Some(y) => {
-                    if y.form != "drucker_prager" {
-                        return Err(bad(
-                            "yield_cap.form",
-                            format!(
-                                "unknown yield cap form '{}' (known: drucker_prager)",
-                                y.form
-                            ),
-                        ));
-                    }
-                    let c = DruckerPrager {
-                        m: q("yield_cap.M", &y.m, "1")?,
-                    };
-                    if let Some(m) = c.check() {
-                        return Err(bad("yield_cap.M", m));
-                    }
-                    Some(c)
-                }
+                Some(y) => Some(y.to_cap(&q, &bad)?),
             },
             plasticity: match &self.plasticity {
                 None => None,

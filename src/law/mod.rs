@@ -25,7 +25,7 @@ pub use mu_i::{MuI, MuOfI};
 pub use registry::{AnyLaw, LawKind, LAW_TAGS};
 pub use rules::{MaterialRules, StrainMemory, Tension};
 pub use state::{StateEquation, StateForm};
-pub use yield_cap::{CapAction, DruckerPrager, YieldCapFit};
+pub use yield_cap::{CapAction, Lode, YieldCap, YieldCapFit};
 pub use yuu_umekage::{
     LawOptions, Plasticity, ShearCoupling, ShearRate, ShearRows, StrainNorm, StrainSign, Units,
     Validity, YuuUmekage,

@@ -36,8 +36,7 @@ use super::family::Coef;
 use super::rules::{MaterialRules, Tension};
 use super::state::StateEquation;
 use super::tension::{clip_tension, compressive};
-use super::yield_cap::invariants;
-use super::yield_cap::{CapAction, DruckerPrager};
+use super::yield_cap::{lode_sin3, CapAction, YieldCap};
 use super::{printed_project_state, ClampCounts, ConstitutiveLaw, StateAction};
 use nalgebra::Matrix3;
 
@@ -199,7 +198,7 @@ pub struct YuuUmekage {
     pub validity: Validity,
     /// Frictional yield cap applied by [`ConstitutiveLaw::admissible`] (None: no cap). Never
     /// part of [`YuuUmekage::stress_parts`]: the fit sees the law as printed.
-    pub yield_cap: Option<DruckerPrager>,
+    pub yield_cap: Option<YieldCap>,
     /// Elasto-plastic reading (None: the printed reset at rho_0 and no return). Needs the cap.
     pub plasticity: Option<Plasticity>,
 }
@@ -678,8 +677,9 @@ impl YuuUmekage {
     }
 
     /// (q - M p) / (q + M |p|) of the static stress at strain `e` and density `rho` after the
-    /// tension cutoff (when `cutoff`): positive beyond the cone.
-    fn cap_excess(&self, e: &Matrix3<f64>, rho: f64, m: f64, cutoff: bool) -> f64 {
+    /// tension cutoff (when `cutoff`), M the cap's slope at the stress's Lode angle: positive
+    /// beyond the cone.
+    fn cap_excess(&self, e: &Matrix3<f64>, rho: f64, cap: &YieldCap, cutoff: bool) -> f64 {
         let mut cc = ClampCounts::default();
         let mut s = self
             .stress_parts(e, &Matrix3::zeros(), rho, &mut cc)
@@ -687,7 +687,9 @@ impl YuuUmekage {
         if cutoff && !compressive(&s) {
             s = clip_tension(&s);
         }
-        let (p, q) = invariants(&s);
+        let (p, dev) = super::yield_cap::mean_and_deviator(&s);
+        let q = (1.5 * dev.norm_squared()).sqrt();
+        let m = cap.slope(&dev, q);
         let scale = q + m * p.abs();
         if scale > 0.0 {
             (q - m * p) / scale
@@ -707,7 +709,6 @@ impl YuuUmekage {
         let Some(cap) = self.yield_cap else {
             return false;
         };
-        let m = cap.m;
         let r = if rho > self.state.rho_0 {
             rho
         } else {
@@ -716,25 +717,25 @@ impl YuuUmekage {
                 .min(self.state.rho_cap())
         };
         let (vol, dv) = split(e);
-        match self.isotropic_return(e, m) {
+        match self.isotropic_return(e, &cap) {
             // Inside the cone with p > 0: compressive (M < 1.5), so the cutoff does nothing
             // and the full stress says the same.
             IsoReturn::Inside => return false,
             IsoReturn::Root(l) => {
                 // Verified on the full stress (clamps, cutoff) before it is taken.
                 let el = vol + dv * l;
-                if self.cap_excess(&el, r, m, cutoff).abs() <= 10.0 * RETURN_TOLERANCE {
+                if self.cap_excess(&el, r, &cap, cutoff).abs() <= 10.0 * RETURN_TOLERANCE {
                     *e = el;
                     return true;
                 }
             }
             IsoReturn::NotApplicable => {}
         }
-        let h1 = self.cap_excess(e, r, m, cutoff);
+        let h1 = self.cap_excess(e, r, &cap, cutoff);
         if h1 <= RETURN_TOLERANCE {
             return false;
         }
-        match self.general_return(&vol, &dv, r, m, cutoff, h1) {
+        match self.general_return(&vol, &dv, r, &cap, cutoff, h1) {
             Some(l) => {
                 *e = vol + dv * l;
                 true
@@ -751,11 +752,11 @@ impl YuuUmekage {
         vol: &Matrix3<f64>,
         dv: &Matrix3<f64>,
         r: f64,
-        m: f64,
+        cap: &YieldCap,
         cutoff: bool,
         h1: f64,
     ) -> Option<f64> {
-        let h = |l: f64| self.cap_excess(&(vol + dv * l), r, m, cutoff);
+        let h = |l: f64| self.cap_excess(&(vol + dv * l), r, cap, cutoff);
         let h0 = h(0.0);
         if h0 >= 0.0 {
             return None;
@@ -767,15 +768,17 @@ impl YuuUmekage {
     /// E(l) = vol + l dev, t = tr E', D = |dev E| and x(l) = |E(l)|, the static stress has
     /// p = f alpha [(A1 + 2 A2) t / 3 - A3 l D] and q = sqrt(3/2) f alpha |A1 - A2| l D, so the
     /// root of q - M p needs three coefficient values per iterate instead of a stress
-    /// evaluation. `Inside` when the strain's stress is inside the cone with p > 0 (then
+    /// evaluation. The stress deviator is f alpha (A1 - A2) l dev E' with E' = s E, so its Lode
+    /// angle is that of s dev E while A1 > A2 (checked at l = 1), and M is the cap's slope
+    /// there for every l. `Inside` when the strain's stress is inside the cone with p > 0 (then
     /// compressive, as M < 1.5, so the tension cutoff does not act); `NotApplicable` when the
     /// shortcut does not apply (other rows, the max-principal norm, M >= 1.5, a strain beyond
-    /// the fitted range, no sign change on [0, 1]); the caller verifies a root on the full
-    /// stress (tension cutoff and clamps) and falls back otherwise.
-    fn isotropic_return(&self, e: &Matrix3<f64>, m: f64) -> IsoReturn {
+    /// the fitted range, A1 <= A2 at l = 1, no sign change on [0, 1]); the caller verifies a
+    /// root on the full stress (tension cutoff and clamps) and falls back otherwise.
+    fn isotropic_return(&self, e: &Matrix3<f64>, cap: &YieldCap) -> IsoReturn {
         if !matches!(self.options.shear_rows, ShearRows::Isotropic)
             || !matches!(self.options.strain_norm, StrainNorm::Frobenius)
-            || m >= 1.5
+            || cap.m >= 1.5
         {
             return IsoReturn::NotApplicable;
         }
@@ -786,11 +789,27 @@ impl YuuUmekage {
         let tr = e.trace();
         let t = sign * tr;
         let vol2 = tr * tr / 3.0;
-        let dd = split(e).1.norm();
+        let dev = split(e).1;
+        let dd = dev.norm();
         let xmax = self.validity.strain[1];
         if e.norm() > xmax {
             return IsoReturn::NotApplicable;
         }
+        let m = match cap.lode {
+            super::yield_cap::Lode::Circular => cap.m,
+            super::yield_cap::Lode::Smooth { .. } => {
+                let x1 = e.norm().max(self.validity.strain[0]);
+                if self.a[0].eval(x1) <= self.a[1].eval(x1) {
+                    return IsoReturn::NotApplicable;
+                }
+                let qd = 1.5f64.sqrt() * dd;
+                if qd > 0.0 {
+                    cap.m * cap.lode_factor(lode_sin3(&(dev * sign), qd))
+                } else {
+                    cap.m
+                }
+            }
+        };
         let k = 1.5f64.sqrt();
         let pq = |l: f64| {
             let x = (vol2 + l * l * dd * dd).sqrt().max(self.validity.strain[0]);
@@ -1077,8 +1096,20 @@ mod tests {
     fn the_isotropic_shortcut_agrees_with_the_general_return() {
         let p =
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("calibration/glass-200um.json");
-        let law = crate::law::LawFile::load_law(&p).unwrap();
-        let m = law.yield_cap.unwrap().m;
+        let shipped = crate::law::LawFile::load_law(&p).unwrap();
+        let m = shipped.yield_cap.unwrap().m;
+        // The shipped cap and a Lode-smooth one of the same compression slope (alpha 0.75,
+        // about the Mohr-Coulomb section of 26 deg).
+        for cap in [shipped.yield_cap.unwrap(), YieldCap::lode_smooth(m, 0.75)] {
+            let law = YuuUmekage {
+                yield_cap: Some(cap),
+                ..shipped
+            };
+            shortcut_agrees(&law, &cap);
+        }
+    }
+
+    fn shortcut_agrees(law: &YuuUmekage, cap: &YieldCap) {
         let mut g = 0x9e37_79b9_7f4a_7c15u64;
         let mut u = || {
             g ^= g << 13;
@@ -1097,8 +1128,8 @@ mod tests {
                 }
             }
             let rho = 1420.0 + 140.0 * (0.5 + 0.5 * u());
-            let h1 = law.cap_excess(&e, rho, m, true);
-            let iso = law.isotropic_return(&e, m);
+            let h1 = law.cap_excess(&e, rho, cap, true);
+            let iso = law.isotropic_return(&e, cap);
             if h1 <= RETURN_TOLERANCE {
                 // Inside on the full stress: the shortcut never returns it.
                 assert!(!matches!(iso, IsoReturn::Root(_)), "{iso:?} at {e}");
@@ -1108,13 +1139,13 @@ mod tests {
             assert!(iso != IsoReturn::Inside, "beyond the cap ({h1}) at {e}");
             n += 1;
             let (vol, dv) = split(&e);
-            let general = law.general_return(&vol, &dv, rho, m, true, h1);
+            let general = law.general_return(&vol, &dv, rho, cap, true, h1);
             if let (IsoReturn::Root(a), Some(b)) = (iso, general) {
                 both += 1;
                 assert!((a - b).abs() <= 1e-10, "{a} vs {b} at {e}");
             }
         }
-        assert!(n > 5000 && both > n / 2, "{both} of {n}");
+        assert!(n > 5000 && both > n / 2, "{both} of {n} ({cap:?})");
         assert!(inside > 1000, "{inside} inside");
     }
 }

@@ -329,11 +329,12 @@ pub struct LawCost {
 /// `grainsph bench-law`: the law pass's cost per IP for each law side by side in one run, on
 /// the same random states (compressed strains with shear of either sense, densities 1400-1560
 /// kg/m^3, rates up to 20 1/s): the shipped Yuu & Umekage law (isotropic rows, elastic-strain
-/// return), its monotonic-loading reading (lab-frame rows, reset at rho_0; directly and
-/// through `AnyLaw`), and the mu(I) comparator. One thread; the figures are a ratio, not an
-/// absolute speed (machines differ).
+/// return), the same law with the Lode-smooth cap, its monotonic-loading reading (lab-frame
+/// rows, reset at rho_0; directly and through `AnyLaw`), and the mu(I) comparator. One thread;
+/// the figures are a ratio, not an absolute speed (machines differ).
 pub fn run_law_bench(
     shipped: &crate::law::YuuUmekage,
+    lode: &crate::law::YuuUmekage,
     monotonic: &crate::law::YuuUmekage,
     mu_i: &crate::law::MuI,
     n: usize,
@@ -409,6 +410,7 @@ pub fn run_law_bench(
         &rules,
     ));
     out.push(time("yuu_umekage shipped", shipped, &states, &rules));
+    out.push(time("yuu_umekage lode-smooth cap", lode, &states, &rules));
     out.push(time("mu_i", mu_i, &states, &rules));
     let cpu = cpu_model();
     let mut txt = format!(
