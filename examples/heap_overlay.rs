@@ -1,8 +1,10 @@
 //! Overlay heap surface profiles in one figure: the DEM heaps of `dem-data/heap/` (their
 //! `profile.csv`: x_m, z_surface_m, ...) against SPH runs of `examples/heap-2d.toml` (their
-//! `heap-block-profile.csv`: x_m, z_surface_m).
+//! `heap-block-profile.csv`: x_m, z_surface_m), or the radial profiles of the 3D heaps of
+//! `dem-data/heap3d/` (`profile.csv`: r_m, z_surface_m, ...) against `examples/heap-cylinder.toml`
+//! (`pile-plate-profile.csv`: r_m, z_surface_m). The first two columns are read, in metres.
 //!
-//!   cargo run --release --example heap_overlay -- OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]
+//!   cargo run --release --example heap_overlay -- [--title=T] [--x=LABEL] OUT.png LABEL=PROFILE.csv ...
 //!
 //! A label starting with "DEM" is drawn as a line, every other as markers.
 
@@ -18,16 +20,27 @@ fn read(path: &str) -> Result<Vec<(f64, f64)>, String> {
                 .and_then(|v| v.trim().parse::<f64>().ok())
                 .ok_or_else(|| format!("{path}: line {}: field {field} is not a number", k + 1))
         };
-        let (x, z) = (num("x_m")?, num("z_surface_m")?);
+        let (x, z) = (num("column 1 (x_m or r_m)")?, num("z_surface_m")?);
         out.push((x * 1e3, z * 1e3));
     }
     Ok(out)
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut title = "released block on a 100 mm plate: heap surface, DEM and SPH".to_string();
+    let mut xlabel = "x [mm]".to_string();
+    let mut args = Vec::new();
+    for a in std::env::args().skip(1) {
+        if let Some(t) = a.strip_prefix("--title=") {
+            title = t.to_string();
+        } else if let Some(t) = a.strip_prefix("--x=") {
+            xlabel = t.to_string();
+        } else {
+            args.push(a);
+        }
+    }
     if args.len() < 2 {
-        eprintln!("usage: heap_overlay OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]");
+        eprintln!("usage: heap_overlay [--title=T] [--x=LABEL] OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]");
         std::process::exit(1);
     }
     let mut data = Vec::new();
@@ -55,8 +68,8 @@ fn main() {
         .collect();
     if let Err(e) = line_plot(
         std::path::Path::new(&args[0]),
-        "released block on a 100 mm plate: heap surface, DEM and SPH",
-        "x [mm]",
+        &title,
+        &xlabel,
         "z [mm]",
         &series,
     ) {

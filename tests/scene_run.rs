@@ -478,6 +478,33 @@ t_end = "0.25 s"
     assert!(f(&s["pile"]["particles_on_plate"]) > 30.0, "{}", s["pile"]);
     assert!((f(&mb["mean_over_s"]) - 0.05).abs() < 1e-9, "{mb}");
     assert!(f(&mb["rel_error_mean"]).abs() < 0.03, "{mb}");
+    // The radial surface the flank is fitted on is written for overlays: its top is the
+    // pile's height H (both the highest IP on the plate, centre + h0/2), its radii are the
+    // centres of h0 bins from the axis, the last one (partly past the plate's 20 mm edge)
+    // within h0/2 of the edge.
+    let csv = std::fs::read_to_string(s["pile"]["profile_csv"].as_str().unwrap()).unwrap();
+    let rows: Vec<(f64, f64)> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let (r, z) = l.split_once(',').unwrap();
+            (r.parse().unwrap(), z.parse().unwrap())
+        })
+        .collect();
+    assert!(
+        csv.starts_with("r_m,z_surface_m\n") && rows.len() > 5,
+        "{csv}"
+    );
+    let top = rows.iter().map(|x| x.1).fold(f64::MIN, f64::max);
+    assert!(
+        (top - f(&s["pile"]["height_m"])).abs() < 1e-12,
+        "{top} vs {}",
+        s["pile"]
+    );
+    assert!(
+        rows.iter().all(|x| (0.0..=0.02 + 0.75e-3).contains(&x.0)),
+        "{csv}"
+    );
     // Every frame's stress is the evaluated state's, also in the frames written right after
     // the pour added IPs (the solver is rebuilt then): wherever IPs are compressed past
     // rho_0, some carry pressure. (A frame of unevaluated stress would be all zeros.)

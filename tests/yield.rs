@@ -292,6 +292,7 @@ fn fit_takes_the_quantile_of_the_steady_training_pool() {
         quantile: 0.5,
         form: "drucker_prager".into(),
         alpha: None,
+        use_held_out: false,
     };
     let (cap, fit) = yield_cap::fit(&cfg, &s, &held).unwrap();
     // Pool: q/p 0.5, 0.6, 0.7 (0.8 replaced by the low-pressure sample): median 0.6.
@@ -570,6 +571,7 @@ fn lode_smooth_fit_recovers_the_section_and_refuses_a_narrow_pool() {
         quantile: 0.5,
         form: "lode_smooth".into(),
         alpha: None,
+        use_held_out: false,
     };
     let (cap, fit) = yield_cap::fit(&cfg, &s, &held).unwrap();
     let lode = fit.lode.as_ref().unwrap();

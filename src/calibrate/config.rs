@@ -375,6 +375,11 @@ pub struct YieldCapConfig {
     /// pool (its Lode angles must span compression and extension).
     #[serde(default)]
     pub alpha: Option<f64>,
+    /// Take the matching held-out runs into the pool too (default false). The cap depends on
+    /// the DEM's stress ratios alone, not on the coefficients, so runs held out from the
+    /// coefficients (predicted in the report) may still set it; the fit record lists them.
+    #[serde(default)]
+    pub use_held_out: bool,
 }
 
 /// The elasto-plastic reading of the fitted law (`law::Plasticity`): not fitted, written into

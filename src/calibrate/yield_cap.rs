@@ -42,12 +42,13 @@ fn principal(s: &Matrix3<f64>) -> [f64; 3] {
     l
 }
 
-/// Indices of the pool: for every training run matching `cfg.runs`, the last
-/// `cfg.steady_fraction` of its samples by step, those with p >= `cfg.min_pressure`.
+/// Indices of the pool: for every training run (any run with `cfg.use_held_out`) matching
+/// `cfg.runs`, the last `cfg.steady_fraction` of its samples by step, those with
+/// p >= `cfg.min_pressure`.
 pub fn pool(cfg: &YieldCapConfig, samples: &[Sample], held_out: &[bool]) -> Vec<usize> {
     let mut by_run: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
     for (i, s) in samples.iter().enumerate() {
-        if !held_out[i] && matches_any(&cfg.runs, &s.run) {
+        if (cfg.use_held_out || !held_out[i]) && matches_any(&cfg.runs, &s.run) {
             by_run.entry(s.run.as_str()).or_default().push(i);
         }
     }
@@ -200,6 +201,7 @@ pub fn fit(
     let fit = YieldCapFit {
         runs: cfg.runs.clone(),
         runs_used,
+        held_out_used: cfg.use_held_out,
         steady_fraction: cfg.steady_fraction,
         min_pressure_pa: cfg.min_pressure,
         quantile: cfg.quantile,

@@ -235,8 +235,11 @@ pub fn friction_angle_deg(m: f64, b: f64) -> f64 {
 pub struct YieldCapFit {
     /// Run patterns whose training samples were used.
     pub runs: Vec<String>,
-    /// The runs those patterns matched (training runs only: held-out runs are left out).
+    /// The runs those patterns matched (training runs only, unless `held_out_used`).
     pub runs_used: Vec<String>,
+    /// Whether held-out runs (predicted by the coefficients) were taken into the pool.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub held_out_used: bool,
     /// Fraction of each run's samples (the last ones, by step) taken as steady shear.
     pub steady_fraction: f64,
     /// Samples with p below this were left out, Pa (q/p is noise near p = 0).

@@ -26,7 +26,9 @@ pub use flow_pattern::{
     FlowPatternSums, FlowVerdict, WallFlow, WallLine, MASS_FLOW_RATIO, MIN_BIN_SAMPLES,
 };
 pub use pile::{plate_stress_profile, PlateProfile, StressBin};
-pub use repose::{free_surface, heap_flanks, repose_angle, ReposeAngle, SurfacePoint};
+pub use repose::{
+    free_surface, heap_flanks, repose_angle, repose_angle_above, ReposeAngle, SurfacePoint,
+};
 pub use stream::{mean_stream, stream_width, StreamSlice};
 pub use wall_stress::{janssen_wall_stress, wall_stress_profile, WallLoad, WallStressBin};
 

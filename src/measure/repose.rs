@@ -64,6 +64,40 @@ pub fn repose_angle(
     lo: f64,
     hi: f64,
 ) -> Result<ReposeAngle, MeasureError> {
+    let inside = inside_points(surface, x0, x1)?;
+    let zmin = inside.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let zmax = inside.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+    fit_window(
+        &inside,
+        zmin + lo * (zmax - zmin),
+        zmin + hi * (zmax - zmin),
+    )
+}
+
+/// Angle of repose of a heap standing on a base at height `base` (a plate): the points with x
+/// in `[x0, x1]` whose height above the base is within `[lo, hi]` of the heap's height H (the
+/// highest point above the base), the DEM heaps' convention (`dem-data/heap*/`). Unlike
+/// [`repose_angle`] the window does not move up with a foot that ends above the base at a
+/// plate's edge.
+pub fn repose_angle_above(
+    surface: &[SurfacePoint],
+    x0: f64,
+    x1: f64,
+    base: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<ReposeAngle, MeasureError> {
+    let inside = inside_points(surface, x0, x1)?;
+    let h = inside.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max) - base;
+    fit_window(&inside, base + lo * h, base + hi * h)
+}
+
+/// The surface points with x in [x0, x1]; at least three.
+fn inside_points(
+    surface: &[SurfacePoint],
+    x0: f64,
+    x1: f64,
+) -> Result<Vec<&SurfacePoint>, MeasureError> {
     let inside: Vec<&SurfacePoint> = surface.iter().filter(|p| p.x >= x0 && p.x <= x1).collect();
     if inside.len() < 3 {
         return Err(MeasureError::TooFewPoints {
@@ -72,9 +106,11 @@ pub fn repose_angle(
             got: inside.len(),
         });
     }
-    let zmin = inside.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    let zmax = inside.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
-    let (za, zb) = (zmin + lo * (zmax - zmin), zmin + hi * (zmax - zmin));
+    Ok(inside)
+}
+
+/// The line fit of the points with za <= z <= zb, as an angle.
+fn fit_window(inside: &[&SurfacePoint], za: f64, zb: f64) -> Result<ReposeAngle, MeasureError> {
     let pts: Vec<(f64, f64)> = inside
         .iter()
         .filter(|p| p.z >= za && p.z <= zb)
@@ -149,6 +185,35 @@ mod tests {
             "{a:?}"
         );
         assert!(a.stderr_deg < 1.0);
+    }
+
+    /// A heap whose foot ends 6 mm above its plate (a cone cut by the plate's edge) with a
+    /// rounded crest: 10 degrees from its 20 mm top down to 16.5 mm, then a 30 degree flank down
+    /// to the edge. Measured from the plate, 20-80 % of H (4-16 mm) takes the 30 degree flank
+    /// only and recovers it to round-off. The height-range window, moved up by the raised foot
+    /// (6 + 0.2..0.8 x 14 = 8.8-17.2 mm), reaches into the crest and reads flatter. So the two
+    /// conventions differ where the foot is raised; the base convention is the DEM heaps'.
+    #[test]
+    fn the_window_above_the_plate_ignores_a_raised_foot() {
+        let t30 = 30f64.to_radians().tan();
+        let t10 = 10f64.to_radians().tan();
+        let xc = 0.0035 / t10; // where the crest meets the flank
+        let surf: Vec<SurfacePoint> = (0..80)
+            .map(|k| {
+                let x = 0.0005 + 0.001 * k as f64;
+                let z = if x <= xc {
+                    0.020 - x * t10
+                } else {
+                    0.0165 - (x - xc) * t30
+                };
+                SurfacePoint { x, z }
+            })
+            .filter(|p| p.z >= 0.006)
+            .collect();
+        let a = repose_angle_above(&surf, 0.0, 0.1, 0.0, 0.2, 0.8).unwrap();
+        assert!((a.angle_deg - 30.0).abs() < 1e-9, "{a:?}");
+        let b = repose_angle(&surf, 0.0, 0.1, 0.2, 0.8).unwrap();
+        assert!(b.angle_deg < 29.5, "{b:?}");
     }
 
     /// A symmetric triangular heap of 26 degrees on [-0.05, 0.05]: both flanks recovered to

@@ -518,9 +518,10 @@ pub struct Pile {
     /// Mass / (pi R^2 H / 3), kg/m^3.
     #[serde(deserialize_with = "f64_or_nan")]
     pub cone_volume_density_kg_per_m3: f64,
-    /// The pile's slope: its radial surface (the highest IP in each h0 bin of distance from
-    /// the plate's axis; in 2D both flanks folded together) fitted over 20-80 % of its height
-    /// range (`measure::repose_angle`, degrees).
+    /// The pile's slope: its radial surface (the top of the highest IP in each h0 bin of
+    /// distance from the plate's axis; in 2D both flanks folded together) fitted over 20-80 %
+    /// of its height H above the plate, the DEM heaps' convention
+    /// (`measure::repose_angle_above`, degrees).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flank: Option<ReposeAngle>,
     /// Why there is no flank fit (too few surface points).
@@ -533,6 +534,10 @@ pub struct Pile {
     /// Why there is no profile.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub profile_error: Option<String>,
+    /// `pile-PLATE-profile.csv` (`r_m,z_surface_m`): the radial surface the flank is fitted
+    /// on, the top of the highest IP of each h0 bin (centre + h0/2) above the plate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile_csv: Option<String>,
     /// Plate force against weight (with a profile).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mass_balance: Option<PlateBalance>,

@@ -356,6 +356,7 @@ pub(super) fn pile(
         flank_error: None,
         profile: None,
         profile_error: None,
+        profile_csv: None,
         mass_balance: None,
     };
     let radial: Vec<(f64, f64)> = on
@@ -365,8 +366,24 @@ pub(super) fn pile(
             (((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(), x.z)
         })
         .collect();
-    let surface = measure::free_surface(&radial, 0.0, rp, h0);
-    match measure::repose_angle(&surface, 0.0, rp, 0.2, 0.8) {
+    // The radial surface: the top of the highest IP of each bin (centre + h0/2) above the
+    // plate, fitted over 20-80 % of H above the plate as the DEM heaps are (a foot cut by the
+    // plate's edge does not move the window), and written for overlays.
+    let surface: Vec<measure::SurfacePoint> = measure::free_surface(&radial, 0.0, rp, h0)
+        .into_iter()
+        .map(|q| measure::SurfacePoint {
+            x: q.x,
+            z: q.z + 0.5 * h0 - c.z,
+        })
+        .collect();
+    let csv_path = out.join(format!("pile-{}-profile.csv", pile.plate));
+    let mut csv = String::from("r_m,z_surface_m\n");
+    for q in &surface {
+        csv.push_str(&format!("{},{}\n", q.x, q.z));
+    }
+    crate::output::atomic::write_file(&csv_path, csv).map_err(io(&csv_path))?;
+    pile.profile_csv = Some(csv_path.display().to_string());
+    match measure::repose_angle_above(&surface, 0.0, rp, 0.0, 0.2, 0.8) {
         Ok(a) => pile.flank = Some(a),
         Err(e) => pile.flank_error = Some(e.to_string()),
     }
