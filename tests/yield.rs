@@ -226,14 +226,7 @@ fn law_file_yield_cap_round_trip_and_rejections() {
         f.yield_cap.as_ref().unwrap().m.value
     );
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let bad = |edit: &dyn Fn(&mut serde_json::Value)| -> String {
-        let mut w = v.clone();
-        edit(&mut w);
-        match LawFile::parse(&w.to_string(), Path::new("l.json")) {
-            Ok(_) => panic!("must fail"),
-            Err(e) => e.to_string(),
-        }
-    };
+    let bad = |edit: &dyn Fn(&mut serde_json::Value)| parse_error(&v, edit);
     let e = bad(&|w| w["yield_cap"]["M"]["value"] = (-0.5).into());
     assert!(e.contains("yield_cap.M"), "{e}");
     let e = bad(&|w| w["yield_cap"]["M"]["value"] = 3.5.into());
@@ -244,6 +237,16 @@ fn law_file_yield_cap_round_trip_and_rejections() {
     assert!(e.contains("yield_cap.form"), "{e}");
     let e = bad(&|w| w["yield_cap"]["slope"] = 1.0.into());
     assert!(e.contains("slope"), "{e}");
+}
+
+/// The error of parsing law file `v` after `edit` (which must make it invalid).
+fn parse_error(v: &serde_json::Value, edit: &dyn Fn(&mut serde_json::Value)) -> String {
+    let mut w = v.clone();
+    edit(&mut w);
+    match LawFile::parse(&w.to_string(), Path::new("l.json")) {
+        Ok(_) => panic!("must fail"),
+        Err(e) => e.to_string(),
+    }
 }
 
 fn sample(run: &str, step: u64, s: Matrix3<f64>) -> Sample {
@@ -617,14 +620,7 @@ fn lode_smooth_law_file_block_round_trips_and_rejects_bad_alpha() {
     )
     .unwrap();
     assert_eq!(f, g);
-    let bad = |edit: &dyn Fn(&mut serde_json::Value)| -> String {
-        let mut w = v.clone();
-        edit(&mut w);
-        match LawFile::parse(&w.to_string(), Path::new("l.json")) {
-            Ok(_) => panic!("must fail"),
-            Err(e) => e.to_string(),
-        }
-    };
+    let bad = |edit: &dyn Fn(&mut serde_json::Value)| parse_error(&v, edit);
     let e = bad(&|w| w["yield_cap"]["alpha"]["value"] = 0.5.into());
     assert!(e.contains("yield_cap.alpha"), "{e}");
     let e = bad(&|w| {

@@ -175,6 +175,9 @@ impl YieldCapFile {
         bad: &dyn Fn(&str, String) -> LawFileError,
     ) -> Result<YieldCap, LawFileError> {
         let m = q("yield_cap.M", &self.m, "1")?;
+        if let Some(msg) = YieldCap::drucker_prager(m).check() {
+            return Err(bad("yield_cap.M", msg));
+        }
         let c = match (self.form.as_str(), &self.alpha) {
             ("drucker_prager", None) => YieldCap::drucker_prager(m),
             ("drucker_prager", Some(_)) => {
@@ -198,13 +201,9 @@ impl YieldCapFile {
                 ))
             }
         };
+        // M is checked above, so what is left is the section's shape.
         if let Some(msg) = c.check() {
-            let field = if msg.contains("alpha") {
-                "yield_cap.alpha"
-            } else {
-                "yield_cap.M"
-            };
-            return Err(bad(field, msg));
+            return Err(bad("yield_cap.alpha", msg));
         }
         Ok(c)
     }
