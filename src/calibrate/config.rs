@@ -349,10 +349,11 @@ fn p_min() -> f64 {
     1000.0
 }
 
-/// `[yield_cap]`: fit a Drucker-Prager cap q <= M p (q = sqrt(3/2 s:s)) from the DEM stress of
-/// steady shear (absent: no cap, the law as printed). M is the `quantile` of q/p over the last
-/// `steady_fraction` of the samples (by step) of every training run matching `runs`, samples
-/// with p below `min_pressure` left out. The law's coefficients are not affected.
+/// `[yield_cap]`: fit a cap q <= M g(theta) p (q = sqrt(3/2 s:s); g = 1 for the circle) from
+/// the DEM stress of steady shear (absent: no cap, the law as printed). M is the `quantile` of
+/// (q/p)/g over the last `steady_fraction` of the samples (by step) of every training run
+/// matching `runs` (any run with `use_held_out`), samples with p below `min_pressure` left
+/// out. The law's coefficients are not affected.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct YieldCapConfig {
@@ -640,6 +641,26 @@ impl Config {
                     "yield_cap.min_pressure",
                     format!("{} Pa must be finite and >= 0", y.min_pressure),
                 ));
+            }
+            match (y.form.as_str(), y.alpha) {
+                ("drucker_prager", None) | ("lode_smooth", _) => {}
+                ("drucker_prager", Some(_)) => {
+                    return Err(bad(
+                        "yield_cap.alpha",
+                        "belongs to form 'lode_smooth' (the circle has none)".into(),
+                    ))
+                }
+                (f, _) => {
+                    return Err(bad(
+                        "yield_cap.form",
+                        format!("unknown form '{f}' (known: drucker_prager, lode_smooth)"),
+                    ))
+                }
+            }
+            if let Some(a) = y.alpha {
+                if let Some(msg) = crate::law::YieldCap::lode_smooth(1.0, a).check() {
+                    return Err(bad("yield_cap.alpha", msg));
+                }
             }
         }
         Ok(())

@@ -116,75 +116,13 @@ pub fn fit(
     }
     let n = idx.len();
     let (cap, lode) = match cfg.form.as_str() {
-        "drucker_prager" => {
-            if cfg.alpha.is_some() {
-                return Err(CalibrateError::NoData(
-                    "yield_cap.alpha: belongs to form 'lode_smooth' (the circle has none)".into(),
-                ));
-            }
-            let m = quantile(&mut ratio.clone(), cfg.quantile);
-            (YieldCap::drucker_prager(m), None)
-        }
+        "drucker_prager" => (
+            YieldCap::drucker_prager(quantile(&mut ratio.clone(), cfg.quantile)),
+            None,
+        ),
         "lode_smooth" => {
-            let span = [
-                sin3.iter().copied().fold(f64::INFINITY, f64::min),
-                sin3.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            ];
-            let g_of = |alpha: f64| -> Vec<f64> {
-                let c = YieldCap::lode_smooth(1.0, alpha);
-                sin3.iter().map(|&x| c.lode_factor(x)).collect()
-            };
-            let (alpha, how) = match cfg.alpha {
-                Some(a) => (a, "fixed"),
-                None => {
-                    if span[1] - span[0] < MIN_SIN3_SPAN {
-                        return Err(CalibrateError::NoData(format!(
-                            "yield_cap: alpha is not excited: sin(3 theta) of the pool spans [{:.2}, {:.2}], less than {MIN_SIN3_SPAN} (add axisymmetric compression and extension runs, e.g. axc*/axe*, to yield_cap.runs, or give yield_cap.alpha)",
-                            span[0], span[1]
-                        )));
-                    }
-                    let steps = ((1.0 - ALPHA_MIN) / 0.001).round() as usize;
-                    let best = (0..=steps)
-                        .map(|k| ALPHA_MIN + 0.001 * k as f64)
-                        .map(|a| (a, level_and_rms(&ratio, &g_of(a)).1))
-                        .fold((1.0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b });
-                    (best.0, "fitted")
-                }
-            };
-            let g = g_of(alpha);
-            let mut scaled: Vec<f64> = ratio.iter().zip(&g).map(|(r, g)| r / g).collect();
-            let m = quantile(&mut scaled, cfg.quantile);
-            let (c, rms) = level_and_rms(&ratio, &g);
-            let (c1, rms1) = level_and_rms(&ratio, &vec![1.0; n]);
-            let cap1 = YieldCap::lode_smooth(1.0, alpha);
-            let mut by_run: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
-            for (k, &i) in idx.iter().enumerate() {
-                by_run.entry(samples[i].run.as_str()).or_default().push(k);
-            }
-            let per_run = by_run
-                .into_iter()
-                .map(|(run, ks)| {
-                    let pick = |v: &[f64]| -> Vec<f64> { ks.iter().map(|&k| v[k]).collect() };
-                    LodeRun {
-                        run: run.to_string(),
-                        samples: ks.len(),
-                        lode_b_mean: ks.iter().map(|&k| bs[k]).sum::<f64>() / ks.len() as f64,
-                        q_over_p_median: quantile(&mut pick(&ratio), 0.5),
-                        q_over_p_section: c * cap1.lode_factor(quantile(&mut pick(&sin3), 0.5)),
-                        q_over_p_circle: c1,
-                        friction_angle_median_deg: quantile(&mut pick(&angle), 0.5),
-                    }
-                })
-                .collect();
-            let lode = LodeShapeFit {
-                how: how.into(),
-                alpha,
-                sin3_range: span,
-                rms_q_over_p: rms,
-                rms_q_over_p_circle: rms1,
-                per_run,
-            };
-            (YieldCap::lode_smooth(m, alpha), Some(lode))
+            let (cap, lode) = lode_section(cfg, samples, &idx, &ratio, &sin3, &bs, &angle)?;
+            (cap, Some(lode))
         }
         other => {
             return Err(CalibrateError::NoData(format!(
@@ -214,4 +152,77 @@ pub fn fit(
         lode,
     };
     Ok((cap, fit))
+}
+
+/// The Lode-smooth section of the pool `idx` (its q/p `ratio`, `sin3`, Lode `bs` and
+/// Mohr-Coulomb `angle` per pool sample): alpha fitted (or `cfg.alpha`), M the quantile of
+/// (q/p)/g, and the fit record with its per-run table.
+fn lode_section(
+    cfg: &YieldCapConfig,
+    samples: &[Sample],
+    idx: &[usize],
+    ratio: &[f64],
+    sin3: &[f64],
+    bs: &[f64],
+    angle: &[f64],
+) -> Result<(YieldCap, LodeShapeFit), CalibrateError> {
+    let span = [
+        sin3.iter().copied().fold(f64::INFINITY, f64::min),
+        sin3.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    ];
+    let g_of = |alpha: f64| -> Vec<f64> {
+        let c = YieldCap::lode_smooth(1.0, alpha);
+        sin3.iter().map(|&x| c.lode_factor(x)).collect()
+    };
+    let (alpha, how) = match cfg.alpha {
+        Some(a) => (a, "fixed"),
+        None => {
+            if span[1] - span[0] < MIN_SIN3_SPAN {
+                return Err(CalibrateError::NoData(format!(
+                    "yield_cap: alpha is not excited: sin(3 theta) of the pool spans [{:.2}, {:.2}], less than {MIN_SIN3_SPAN} (add axisymmetric compression and extension runs, e.g. axc*/axe*, to yield_cap.runs, or give yield_cap.alpha)",
+                    span[0], span[1]
+                )));
+            }
+            let steps = ((1.0 - ALPHA_MIN) / 0.001).round() as usize;
+            let best = (0..=steps)
+                .map(|k| ALPHA_MIN + 0.001 * k as f64)
+                .map(|a| (a, level_and_rms(ratio, &g_of(a)).1))
+                .fold((1.0, f64::INFINITY), |b, x| if x.1 < b.1 { x } else { b });
+            (best.0, "fitted")
+        }
+    };
+    let g = g_of(alpha);
+    let mut scaled: Vec<f64> = ratio.iter().zip(&g).map(|(r, g)| r / g).collect();
+    let m = quantile(&mut scaled, cfg.quantile);
+    let (c, rms) = level_and_rms(ratio, &g);
+    let (c1, rms1) = level_and_rms(ratio, &vec![1.0; ratio.len()]);
+    let cap1 = YieldCap::lode_smooth(1.0, alpha);
+    let mut by_run: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for (k, &i) in idx.iter().enumerate() {
+        by_run.entry(samples[i].run.as_str()).or_default().push(k);
+    }
+    let per_run = by_run
+        .into_iter()
+        .map(|(run, ks)| {
+            let pick = |v: &[f64]| -> Vec<f64> { ks.iter().map(|&k| v[k]).collect() };
+            LodeRun {
+                run: run.to_string(),
+                samples: ks.len(),
+                lode_b_mean: ks.iter().map(|&k| bs[k]).sum::<f64>() / ks.len() as f64,
+                q_over_p_median: quantile(&mut pick(ratio), 0.5),
+                q_over_p_section: c * cap1.lode_factor(quantile(&mut pick(sin3), 0.5)),
+                q_over_p_circle: c1,
+                friction_angle_median_deg: quantile(&mut pick(angle), 0.5),
+            }
+        })
+        .collect();
+    let lode = LodeShapeFit {
+        how: how.into(),
+        alpha,
+        sin3_range: span,
+        rms_q_over_p: rms,
+        rms_q_over_p_circle: rms1,
+        per_run,
+    };
+    Ok((YieldCap::lode_smooth(m, alpha), lode))
 }
