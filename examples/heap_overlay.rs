@@ -4,7 +4,11 @@
 //! `dem-data/heap3d/` (`profile.csv`: r_m, z_surface_m, ...) against `examples/heap-cylinder.toml`
 //! (`pile-plate-profile.csv`: r_m, z_surface_m). The first two columns are read, in metres.
 //!
-//!   cargo run --release --example heap_overlay -- [--title=T] [--x=LABEL] OUT.png LABEL=PROFILE.csv ...
+//!   cargo run --release --example heap_overlay -- [--title=T] [--x=LABEL] [--fold] OUT.png LABEL=PROFILE.csv ...
+//!
+//! `--fold` draws a plane-strain profile against |x|, the two sides' heights at the same |x|
+//! averaged (the SPH pile's profile of a plane-strain pour is already against |x|), as for the
+//! poured heaps of `dem-data/pour2d/` against `examples/pile-2d-dem.toml`.
 //!
 //! A label starting with "DEM" is drawn as a line, every other as markers.
 
@@ -26,21 +30,41 @@ fn read(path: &str) -> Result<Vec<(f64, f64)>, String> {
     Ok(out)
 }
 
+/// The profile against |x|: heights at the same |x| (to 1 um) averaged, sorted by |x|.
+fn folded(p: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut sums: std::collections::BTreeMap<i64, (f64, f64, u32)> = Default::default();
+    for &(x, z) in p {
+        // x is in mm here: 1 um keys.
+        let e = sums
+            .entry((x.abs() * 1e3).round() as i64)
+            .or_insert((0.0, 0.0, 0));
+        e.0 += x.abs();
+        e.1 += z;
+        e.2 += 1;
+    }
+    sums.values()
+        .map(|&(x, z, n)| (x / n as f64, z / n as f64))
+        .collect()
+}
+
 fn main() {
     let mut title = "released block on a 100 mm plate: heap surface, DEM and SPH".to_string();
     let mut xlabel = "x [mm]".to_string();
+    let mut fold = false;
     let mut args = Vec::new();
     for a in std::env::args().skip(1) {
         if let Some(t) = a.strip_prefix("--title=") {
             title = t.to_string();
         } else if let Some(t) = a.strip_prefix("--x=") {
             xlabel = t.to_string();
+        } else if a == "--fold" {
+            fold = true;
         } else {
             args.push(a);
         }
     }
     if args.len() < 2 {
-        eprintln!("usage: heap_overlay [--title=T] [--x=LABEL] OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]");
+        eprintln!("usage: heap_overlay [--title=T] [--x=LABEL] [--fold] OUT.png LABEL=PROFILE.csv [LABEL=PROFILE.csv ...]");
         std::process::exit(1);
     }
     let mut data = Vec::new();
@@ -50,7 +74,7 @@ fn main() {
             std::process::exit(1);
         };
         match read(path) {
-            Ok(p) => data.push((label.to_string(), p)),
+            Ok(p) => data.push((label.to_string(), if fold { folded(&p) } else { p })),
             Err(e) => {
                 eprintln!("{e}");
                 std::process::exit(1);

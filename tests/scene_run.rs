@@ -54,7 +54,7 @@ fn f(v: &Value) -> f64 {
 /// (masses are m0 times integer counts).
 #[test]
 fn every_shipped_example_runs_a_step() {
-    let cases: [(&str, &[&str]); 14] = [
+    let cases: [(&str, &[&str]); 15] = [
         (
             "hopper-2d.toml",
             &[
@@ -79,6 +79,7 @@ fn every_shipped_example_runs_a_step() {
         ("pile.toml", &["stages.pour.t_end=\"0.1 ms\""]),
         ("pile-preview.toml", &["stages.pour.t_end=\"5 ms\""]),
         ("pile-2d.toml", &["stages.pour.t_end=\"2 ms\""]),
+        ("pile-2d-dem.toml", &["stages.pour.t_end=\"2 ms\""]),
         (
             "pile-2d-freeze.toml",
             &[
@@ -479,7 +480,8 @@ t_end = "0.25 s"
     assert!((f(&mb["mean_over_s"]) - 0.05).abs() < 1e-9, "{mb}");
     assert!(f(&mb["rel_error_mean"]).abs() < 0.03, "{mb}");
     // The radial surface the flank is fitted on is written for overlays: its top is the
-    // pile's height H (both the highest IP on the plate, centre + h0/2), its radii are the
+    // pile's height H (both the top of the highest IP on the plate: its centre plus half its
+    // spacing (m0/rho)^(1/d)/2), its radii are the
     // centres of h0 bins from the axis, the last one (partly past the plate's 20 mm edge)
     // within h0/2 of the edge.
     let csv = std::fs::read_to_string(s["pile"]["profile_csv"].as_str().unwrap()).unwrap();

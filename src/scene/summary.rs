@@ -508,9 +508,11 @@ pub struct Pile {
     pub particles_on_plate: usize,
     /// Their mass, kg (kg/m in 2D).
     pub mass_on_plate_kg: f64,
-    /// Pile height H (top IP centre above the plate + h0/2), m.
+    /// Pile height H (the top of the highest IP above the plate: its centre plus half its
+    /// spacing (m0/rho)^(1/d)/2), m.
     pub height_m: f64,
-    /// Base radius R (outermost IP of the bottom layer + h0/2, at most the plate radius), m.
+    /// Base radius R (the outer edge of the outermost IP of the bottom layer, at most the
+    /// plate radius), m.
     pub base_radius_m: f64,
     /// rho_ba, the mean IP density on the plate, kg/m^3.
     #[serde(deserialize_with = "f64_or_nan")]
@@ -535,7 +537,7 @@ pub struct Pile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub profile_error: Option<String>,
     /// `pile-PLATE-profile.csv` (`r_m,z_surface_m`): the radial surface the flank is fitted
-    /// on, the top of the highest IP of each h0 bin (centre + h0/2) above the plate.
+    /// on, the top of the highest IP of each h0 bin (centre plus half its spacing) above the plate.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub profile_csv: Option<String>,
     /// Plate force against weight (with a profile).

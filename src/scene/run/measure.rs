@@ -23,6 +23,18 @@ const REST_SPEED_FACTOR: f64 = 0.2;
 const NO_FLOOR_BESIDE: &str =
     "no floor beside the outlet: the hopper's walls rise from its edges (a wedge hopper)";
 
+/// Half the spacing of an IP of mass `m0` at density `rho`, (m0/rho)^(1/d)/2: how far its
+/// material reaches above its centre at a free surface. It is h0/2 only where the IP's
+/// density is its fill's (a pour's IPs carry the stream's packing in m0, not the deposit's).
+fn half_extent(scene: &Scene, m0: f64, rho: f64) -> f64 {
+    let v = m0 / rho;
+    0.5 * if scene.domain.dimension == Dimensionality::TwoD {
+        v.sqrt()
+    } else {
+        v.cbrt()
+    }
+}
+
 /// What the end measurements need from the run.
 #[derive(Clone, Copy)]
 pub(super) struct MeasureCtx<'a> {
@@ -235,17 +247,17 @@ pub(super) fn heap(
 ) -> Result<Heap, RunError> {
     let MeasureCtx {
         out,
+        scene,
         m0,
         h0,
         no_figures,
-        ..
     } = *cx;
     let p = solver.particles();
     let v_rest = REST_SPEED_FACTOR * (9.81 * h0).sqrt();
     let pts: Vec<(f64, f64)> = (0..p.len())
         .filter(|&k| p.v[k].norm() < v_rest && p.x[k].z >= a.z)
         .filter(|&k| p.x[k].x >= a.x && p.x[k].x <= c.x)
-        .map(|k| (p.x[k].x, p.x[k].z + 0.5 * h0))
+        .map(|k| (p.x[k].x, p.x[k].z + half_extent(scene, m0, p.rho[k])))
         .collect();
     let surf = measure::free_surface(&pts, a.x, c.x, h0);
     let csv_path = out.join(format!("heap-{gname}-profile.csv"));
@@ -257,7 +269,7 @@ pub(super) fn heap(
     let mass_on = pts.len() as f64 * m0;
     let mut h = Heap {
         profile_csv: csv_path.display().to_string(),
-        surface: "top of the resting IPs: centre + h0/2, above the floor".into(),
+        surface: "top of the resting IPs: centre + half the IP's spacing (m0/rho)^(1/d)/2, above the floor".into(),
         mass_on_floor_kg: mass_on,
         rest_speed_m_per_s: v_rest,
         left: None,
@@ -313,16 +325,22 @@ pub(super) fn pile(
         })
         .collect();
     let weight = on.len() as f64 * m0 * g;
-    // H: top IP centre above the plate plus half a spacing (the IP's own extent);
-    // R: outermost IP centre of the bottom layer plus half a spacing, capped at the plate.
-    let top = on.iter().map(|&i| p.x[i].z).fold(c.z, f64::max);
-    let height = top - c.z + 0.5 * h0;
+    // H: the top of the highest IP above the plate (its centre plus half its own spacing);
+    // R: the outer edge of the outermost IP of the bottom layer, capped at the plate.
+    let top = on
+        .iter()
+        .map(|&i| p.x[i].z + half_extent(scene, m0, p.rho[i]))
+        .fold(c.z, f64::max);
+    let height = top - c.z;
     let base_r = on
         .iter()
         .filter(|&&i| p.x[i].z < c.z + 1.5 * h0)
-        .map(|&i| ((p.x[i].x - c.x).powi(2) + (p.x[i].y - c.y).powi(2)).sqrt())
+        .map(|&i| {
+            ((p.x[i].x - c.x).powi(2) + (p.x[i].y - c.y).powi(2)).sqrt()
+                + half_extent(scene, m0, p.rho[i])
+        })
         .fold(0.0, f64::max);
-    let base_r = (base_r + 0.5 * h0).min(rp);
+    let base_r = base_r.min(rp);
     let rho_ba = if on.is_empty() {
         0.0
     } else {
@@ -363,17 +381,20 @@ pub(super) fn pile(
         .iter()
         .map(|&i| {
             let x = p.x[i];
-            (((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(), x.z)
+            (
+                ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(),
+                x.z + half_extent(scene, m0, p.rho[i]),
+            )
         })
         .collect();
-    // The radial surface: the top of the highest IP of each bin (centre + h0/2) above the
-    // plate, fitted over 20-80 % of H above the plate as the DEM heaps are (a foot cut by the
-    // plate's edge does not move the window), and written for overlays.
+    // The radial surface: the top of the highest IP of each bin above the plate, fitted over
+    // 20-80 % of H above the plate as the DEM heaps are (a foot cut by the plate's edge does
+    // not move the window), and written for overlays.
     let surface: Vec<measure::SurfacePoint> = measure::free_surface(&radial, 0.0, rp, h0)
         .into_iter()
         .map(|q| measure::SurfacePoint {
             x: q.x,
-            z: q.z + 0.5 * h0 - c.z,
+            z: q.z - c.z,
         })
         .collect();
     let csv_path = out.join(format!("pile-{}-profile.csv", pile.plate));

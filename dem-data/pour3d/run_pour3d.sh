@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# 3D poured-pile DEM runs (dem-data/pour3d): write the decks, run each serially (one LIGGGHTS
+# process at a time, niced, no MPI), keep the frames gzipped, record wall times.
+#
+#   dem-data/pour3d/run_pour3d.sh                 all runs: s1 s2 s3 d15_s1
+#   dem-data/pour3d/run_pour3d.sh s2 d15_s1       only these
+#   TEST=1 dem-data/pour3d/run_pour3d.sh          short, small smoke test into test/ (not shipped)
+# then: python3 dem-data/pour3d/reduce_pour3d.py  (stream, profiles, angles, plate stress, summary)
+#
+# LIGGGHTS 3.8.0 segfaults with -screen none when insertion fixes run (dem-data/heap/README.md):
+# the screen output goes to engine.stdout (errors are printed only there), deleted after a
+# successful run.
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$HERE"
+NICE="${NICE:-10}"
+if [ "${TEST:-0}" = 1 ]; then
+  python3 gen_pour3d.py --test >/dev/null; DECKS=test; RES=test/results; LIST="${*:-test}"
+else
+  python3 gen_pour3d.py >/dev/null; DECKS=.; RES=results; LIST="${*:-s1 s2 s3 d15_s1}"
+fi
+mkdir -p "$RES"
+TIMES="$RES/timings.tsv"
+[ -f "$TIMES" ] || printf 'run\twall_s\tsteps\tatoms_inserted\tatoms_final\tatoms_on_plate\tdate_utc\n' > "$TIMES"
+for run in $LIST; do sed -i "/^$run\t/d" "$TIMES"; done
+for run in $LIST; do
+  deck="$DECKS/in.pour3d_$run"
+  [ -f "$deck" ] || { echo "no deck $deck" >&2; exit 1; }
+  stls=$(awk '/mesh\/surface/ {print $6}' "$deck")
+  nsnap=$(awk '/^dump snap/ {print $5}' "$deck")
+  read -r tsnap1 tsnap4 < <(awk '/^# ---- frames at/ {print $5, $8}' "$deck")
+  dir="$RES/pour3d_$run"
+  rm -rf "$dir"; mkdir -p "$dir"; cp "$deck" "$dir/"
+  for s in $stls; do cp "$DECKS/$s" "$dir/"; done
+  echo "[$(date -u +%H:%M:%S)] pour3d_$run ..."
+  t0=$(date +%s.%N)
+  if ! (cd "$dir" && nice -n "$NICE" liggghts -in "in.pour3d_$run" -log log.liggghts > engine.stdout 2>&1); then
+    echo "FAILED: pour3d_$run (see $dir/engine.stdout, $dir/log.liggghts)" >&2
+    grep -a -m3 ERROR "$dir/engine.stdout" >&2 || tail -5 "$dir/engine.stdout" >&2 || true; exit 1
+  fi
+  t1=$(date +%s.%N)
+  rm -f "$dir/engine.stdout"   # the screen output duplicates the log
+  rm -f "$dir/in.pour3d_$run"; for s in $stls; do rm -f "$dir/$s"; done   # decks and STLs stay one level up
+  # frames: keep t = 1 x and 4 x the snapshot interval (0.14 s and 0.56 s), drop the others (t = 0 ...)
+  for f in "$dir"/snap_*.dump; do
+    [ -e "$f" ] || continue
+    k=$(basename "$f" .dump); k=${k#snap_}
+    if [ "$k" = "$nsnap" ]; then mv "$f" "$dir/snap_t$tsnap1.dump"
+    elif [ "$k" = "$((4 * nsnap))" ]; then mv "$f" "$dir/snap_t$tsnap4.dump"
+    else rm -f "$f"; fi
+  done
+  wall=$(python3 -c "print(f'{$t1-$t0:.1f}')")
+  nsteps=$(grep -o 'for [0-9]* steps' "$dir/log.liggghts" | awk '{s += $2} END {print s}')
+  nins=$(grep -o 'a total of [0-9]* particle templates' "$dir/log.liggghts" | tail -1 | awk '{print $4}')
+  nfin=$(sed -n 4p "$dir/final.dump")
+  non=$(awk 'NR > 9 && $7 > 0 {n++} END {print n + 0}' "$dir/final.dump")
+  gzip -9 -f "$dir/final.dump" "$dir/feed_end.dump" "$dir/log.liggghts" "$dir/timeseries.txt" "$dir/stream.txt"
+  for f in "$dir"/snap_t*.dump; do [ -e "$f" ] && gzip -9 -f "$f"; done
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$run" "$wall" "$nsteps" "$nins" "$nfin" "$non" "$(date -u +%FT%TZ)" >> "$TIMES"
+  echo "[$(date -u +%H:%M:%S)] pour3d_$run done in ${wall} s ($nsteps steps, $nins inserted, $nfin left, $non on the plate)"
+done
