@@ -5,6 +5,8 @@
 //! runs. So the SPH and DEM heap angles compared in `docs/law.md` section 13 are one
 //! convention (20-80 % of H above the plate).
 
+mod common;
+
 use grainsph::measure::{repose_angle_above, SurfacePoint};
 use std::path::PathBuf;
 
@@ -12,20 +14,9 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dem-data/heap3d/results")
 }
 
-/// (r, z) of a run's `profile.csv` (r_m, z_surface_m, ...; 7 significant digits).
+/// The surface points of a run's shipped `profile.csv`.
 fn profile(run: &str) -> Vec<SurfacePoint> {
-    let p = root().join(format!("heap3d_{run}/profile.csv"));
-    let text = std::fs::read_to_string(&p).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| {
-            let mut it = l.split(',').map(|v| v.trim().parse::<f64>().unwrap());
-            SurfacePoint {
-                x: it.next().unwrap(),
-                z: it.next().unwrap(),
-            }
-        })
-        .collect()
+    common::surface_profile(&root().join(format!("heap3d_{run}/profile.csv")))
 }
 
 /// Per run: the Rust fit on the shipped profile equals the DEM reduction's angle to 1e-4 deg

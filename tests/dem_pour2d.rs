@@ -5,6 +5,8 @@
 //! series' figures are the means and sample deviations of their runs. So the DEM and SPH pours
 //! compared in `docs/law.md` section 13 use one convention (20-80 % of H above the plate).
 
+mod common;
+
 use grainsph::measure::{repose_angle_above, SurfacePoint};
 use serde_json::Value;
 use std::path::PathBuf;
@@ -13,20 +15,9 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dem-data/pour2d/results")
 }
 
-/// (x, z) of a run's `profile.csv` (x_m, z_surface_m, ...; 7 significant digits).
+/// The surface points of a run's shipped `profile.csv`.
 fn profile(run: &str) -> Vec<SurfacePoint> {
-    let p = root().join(format!("pour2d_{run}/profile.csv"));
-    let text = std::fs::read_to_string(&p).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| {
-            let mut it = l.split(',').map(|v| v.trim().parse::<f64>().unwrap());
-            SurfacePoint {
-                x: it.next().unwrap(),
-                z: it.next().unwrap(),
-            }
-        })
-        .collect()
+    common::surface_profile(&root().join(format!("pour2d_{run}/profile.csv")))
 }
 
 fn mean_sd(v: &[f64]) -> (f64, f64) {

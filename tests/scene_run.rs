@@ -532,6 +532,24 @@ t_end = "0.25 s"
         }
     }
     assert!(checked >= 20, "{checked} frames with compressed IPs");
+    // H is the top of the highest IP on the plate: its centre plus half its own spacing
+    // sqrt(m0/rho)/2 (the IPs carry the stream's packing in m0, so that is not h0/2 once they
+    // have settled at the deposit's density: h0/2 would be 30-60 um off here). The last frame
+    // precedes the end state by less than one output interval of a pile at rest (drift ~1 um),
+    // hence 5 um.
+    let (_, last) = frames.last().unwrap();
+    let get = |n: &str| &last.iter().find(|(d, _, _)| d == n).unwrap().2;
+    let (x, rho) = (get("positions"), get("density"));
+    let m0 = f(&s["m0_kg"]);
+    let top = (0..rho.len())
+        .filter(|&i| x[3 * i].abs() <= 0.02 && x[3 * i + 2] >= 0.02)
+        .map(|i| x[3 * i + 2] + 0.5 * (m0 / rho[i]).sqrt())
+        .fold(f64::MIN, f64::max);
+    assert!(
+        (top - 0.02 - f(&s["pile"]["height_m"])).abs() < 5e-6,
+        "{top} against H {}",
+        s["pile"]["height_m"]
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -517,9 +517,9 @@ pub struct Pile {
     /// rho_ba, the mean IP density on the plate, kg/m^3.
     #[serde(deserialize_with = "f64_or_nan")]
     pub mean_bulk_density_kg_per_m3: f64,
-    /// Mass / (pi R^2 H / 3), kg/m^3.
-    #[serde(deserialize_with = "f64_or_nan")]
-    pub cone_volume_density_kg_per_m3: f64,
+    /// Mass / (pi R^2 H / 3), kg/m^3; absent while no IP rests on the plate (no base).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cone_volume_density_kg_per_m3: Option<f64>,
     /// The pile's slope: its radial surface (the top of the highest IP in each h0 bin of
     /// distance from the plate's axis; in 2D both flanks folded together) fitted over 20-80 %
     /// of its height H above the plate, the DEM heaps' convention

@@ -117,3 +117,20 @@ pub fn run_example(
     };
     (*s, out)
 }
+
+/// The (first column, z) points of a DEM heap's shipped `profile.csv` (x_m or r_m,
+/// z_surface_m, ...), as the SPH surface fits take them.
+#[allow(dead_code)] // only the DEM heap tests read profiles
+pub fn surface_profile(p: &std::path::Path) -> Vec<grainsph::measure::SurfacePoint> {
+    let text = std::fs::read_to_string(p).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let mut it = l.split(',').map(|v| v.trim().parse::<f64>().unwrap());
+            grainsph::measure::SurfacePoint {
+                x: it.next().unwrap(),
+                z: it.next().unwrap(),
+            }
+        })
+        .collect()
+}

@@ -368,8 +368,9 @@ pub(super) fn pile(
         height_m: height,
         base_radius_m: base_r,
         mean_bulk_density_kg_per_m3: rho_ba,
-        cone_volume_density_kg_per_m3: on.len() as f64 * m0
-            / (std::f64::consts::PI * base_r * base_r * height / 3.0),
+        cone_volume_density_kg_per_m3: (base_r > 0.0 && height > 0.0).then(|| {
+            on.len() as f64 * m0 / (std::f64::consts::PI * base_r * base_r * height / 3.0)
+        }),
         flank: None,
         flank_error: None,
         profile: None,
