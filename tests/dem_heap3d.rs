@@ -44,9 +44,7 @@ fn the_sph_flank_fit_reads_the_dem_heaps_as_their_reduction_does() {
             assert_eq!(a.points as u64, want["n_annuli"].as_u64().unwrap(), "{run}");
             angles.push(w);
         }
-        let n = angles.len() as f64;
-        let mean = angles.iter().sum::<f64>() / n;
-        let sd = (angles.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let (mean, sd) = common::mean_sd(&angles);
         let m = s[key]["angle_of_repose_deg_mean_over_seeds"]
             .as_f64()
             .unwrap();

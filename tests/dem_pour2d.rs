@@ -20,15 +20,6 @@ fn profile(run: &str) -> Vec<SurfacePoint> {
     common::surface_profile(&root().join(format!("pour2d_{run}/profile.csv")))
 }
 
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    (
-        m,
-        (v.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt(),
-    )
-}
-
 /// Per run: each flank's Rust fit equals the reduction's angle to 1e-4 deg (the CSV's 7
 /// digits move a slope by ~1e-6 relative) over the same number of bins. The crest bin is in
 /// both sides' ranges so that each side's H is the heap's; it lies above 0.8 H, so neither
@@ -81,7 +72,7 @@ fn the_sph_flank_fit_reads_the_dem_pours_as_their_reduction_does() {
             );
             means.push(m);
         }
-        let (m, sd) = mean_sd(&means);
+        let (m, sd) = common::mean_sd(&means);
         let a = &series["angle_mean_deg"];
         assert!(
             (a["mean"].as_f64().unwrap() - m).abs() < 1e-9

@@ -134,3 +134,15 @@ pub fn surface_profile(p: &std::path::Path) -> Vec<grainsph::measure::SurfacePoi
         })
         .collect()
 }
+
+/// Mean and sample standard deviation (n - 1) of `v`, as the DEM reductions report their
+/// series.
+#[allow(dead_code)] // only the DEM heap tests average series
+pub fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (
+        m,
+        (v.iter().map(|a| (a - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt(),
+    )
+}

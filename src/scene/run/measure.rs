@@ -325,20 +325,26 @@ pub(super) fn pile(
         })
         .collect();
     let weight = on.len() as f64 * m0 * g;
+    // Each IP on the plate as (distance from the axis, centre height, half its own spacing).
+    let ips: Vec<(f64, f64, f64)> = on
+        .iter()
+        .map(|&i| {
+            let x = p.x[i];
+            (
+                ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(),
+                x.z,
+                half_extent(scene, m0, p.rho[i]),
+            )
+        })
+        .collect();
     // H: the top of the highest IP above the plate (its centre plus half its own spacing);
     // R: the outer edge of the outermost IP of the bottom layer, capped at the plate.
-    let top = on
-        .iter()
-        .map(|&i| p.x[i].z + half_extent(scene, m0, p.rho[i]))
-        .fold(c.z, f64::max);
+    let top = ips.iter().map(|&(_, z, e)| z + e).fold(c.z, f64::max);
     let height = top - c.z;
-    let base_r = on
+    let base_r = ips
         .iter()
-        .filter(|&&i| p.x[i].z < c.z + 1.5 * h0)
-        .map(|&i| {
-            ((p.x[i].x - c.x).powi(2) + (p.x[i].y - c.y).powi(2)).sqrt()
-                + half_extent(scene, m0, p.rho[i])
-        })
+        .filter(|&&(_, z, _)| z < c.z + 1.5 * h0)
+        .map(|&(r, _, e)| r + e)
         .fold(0.0, f64::max);
     let base_r = base_r.min(rp);
     let rho_ba = if on.is_empty() {
@@ -378,16 +384,7 @@ pub(super) fn pile(
         profile_csv: None,
         mass_balance: None,
     };
-    let radial: Vec<(f64, f64)> = on
-        .iter()
-        .map(|&i| {
-            let x = p.x[i];
-            (
-                ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt(),
-                x.z + half_extent(scene, m0, p.rho[i]),
-            )
-        })
-        .collect();
+    let radial: Vec<(f64, f64)> = ips.iter().map(|&(r, z, e)| (r, z + e)).collect();
     // The radial surface: the top of the highest IP of each bin above the plate, fitted over
     // 20-80 % of H above the plate as the DEM heaps are (a foot cut by the plate's edge does
     // not move the window), and written for overlays.
